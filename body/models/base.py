@@ -5,8 +5,8 @@ keypoints of `body.skeleton`, batched, differentiable and float32, in the world
 convention of the project: metres, Z up, and the rest pose standing on the floor z = 0.
 
 Pose: per-joint rotation matrices `(B, J, 3, 3)` in the model's own joint order
-(`joint_names`), joint 0 being the root (its rotation is the global orientation about
-the root joint). `translation (B, 3)` moves the root away from its rest position, so
+(`joint_names`), joint 0 being the root, whose rotation is the global orientation in
+the world frame about the root joint. `translation (B, 3)` moves the root away from its rest position, so
 an identity pose with no translation is the rest pose, feet on the floor.
 """
 
@@ -119,6 +119,8 @@ class BodyModel(torch.nn.Module, ABC):
 
         with torch.no_grad():
             h_lo, h_hi = height_at(lo), height_at(hi)
+            if h_lo == h_hi:
+                raise ValueError(f"the {self.height_parameter} parameter does not change this body's height")
             if not min(h_lo, h_hi) - tol_m <= height_m <= max(h_lo, h_hi) + tol_m:
                 raise ValueError(
                     f"height {height_m:.3f} m is outside what the {self.name} body reaches "

@@ -1,0 +1,60 @@
+"""Rotations, rigid and similarity transforms, batched over any leading axes (torch)."""
+
+from __future__ import annotations
+
+import roma
+import torch
+
+
+def rotmat_to_6d(rotation: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3) -> (..., 6): the first two columns (Zhou et al. 2019), column-major."""
+    return rotation[..., :, :2].transpose(-1, -2).reshape(*rotation.shape[:-2], 6)
+
+
+def sixd_to_rotmat(sixd: torch.Tensor) -> torch.Tensor:
+    """(..., 6) -> (..., 3, 3) by Gram-Schmidt on the two columns."""
+    columns = sixd.reshape(*sixd.shape[:-1], 2, 3).transpose(-1, -2)
+    return roma.special_gramschmidt(columns)
+
+
+def rigid_matrix(rotation: torch.Tensor, translation: torch.Tensor) -> torch.Tensor:
+    """(..., 3, 3), (..., 3) -> (..., 4, 4) homogeneous transform."""
+    return roma.Rigid(rotation, translation).to_homogeneous()
+
+
+def apply_transform(transform: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+    """(..., 4, 4) applied to points (..., N, 3) -> (..., N, 3)."""
+    return points @ transform[..., :3, :3].transpose(-1, -2) + transform[..., None, :3, 3]
+
+
+def invert_transform(transform: torch.Tensor) -> torch.Tensor:
+    """Inverse of rigid (..., 4, 4) transforms, by transposition."""
+    return roma.Rigid.from_homogeneous(transform).inverse().to_homogeneous()
+
+
+def procrustes(
+    source: torch.Tensor, target: torch.Tensor, with_scale: bool = True
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    """Least-squares similarity `target ~ s R source + t` (Umeyama).
+
+    source, target: (..., N, 3). Returns R (..., 3, 3), t (..., 3), s (...,); s = 1
+    when `with_scale` is False.
+    """
+    rotation, translation, scale = roma.rigid_points_registration(source, target, compute_scaling=with_scale)
+    if not with_scale:
+        scale = torch.ones(source.shape[:-2], dtype=source.dtype, device=source.device)
+    return rotation, translation, scale
+
+
+def procrustes_align(source: torch.Tensor, target: torch.Tensor, with_scale: bool = True) -> torch.Tensor:
+    """`source (..., N, 3)` moved onto `target` by the best similarity (or rigid) transform."""
+    rotation, translation, scale = procrustes(source, target, with_scale)
+    return scale[..., None, None] * source @ rotation.transpose(-1, -2) + translation[..., None, :]
+
+
+def heading_rotation(forward: torch.Tensor) -> torch.Tensor:
+    """(..., 3) body forward directions -> (..., 3, 3) rotations about +Z (world up)
+    that turn each direction's horizontal part onto -Y, the canonical facing."""
+    yaw = torch.atan2(forward[..., 0], -forward[..., 1])
+    zero = torch.zeros_like(yaw)
+    return roma.rotvec_to_rotmat(torch.stack([zero, zero, -yaw], dim=-1))

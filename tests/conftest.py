@@ -1,0 +1,35 @@
+"""Shared fixtures. The Anny model is built once per test session (about a minute on a
+machine without its cache, under ANNY_CACHE_DIR or ~/.cache/rewind/anny)."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from body import skeleton
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def shared_data_dir() -> Path:
+    """`REWIND_DATA`, else the `shared/data` folder beside the checkout."""
+    return Path(os.environ.get("REWIND_DATA", REPO.parent / "shared" / "data"))
+
+
+@pytest.fixture(scope="session")
+def anny_body():
+    from body.models.anny_model import AnnyBody
+
+    return AnnyBody()
+
+
+@pytest.fixture
+def skeleton_sequence():
+    """(T=12, 56, 3) a random but finite keypoint sequence, feet above the floor."""
+    rng = np.random.default_rng(0)
+    kp = rng.normal(scale=0.3, size=(12, skeleton.NUM_KEYPOINTS, 3))
+    kp[..., 2] = np.abs(kp[..., 2]) + 0.2
+    return kp

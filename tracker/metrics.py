@@ -1,0 +1,96 @@
+"""Evaluation metrics, in millimetres, batched over frames.
+
+Every function takes predicted and ground-truth keypoints `(..., T, 56, 3)` in metres
+(any leading axes are frames too) and returns the mean over all of them.
+
+- MPJPE body: mean L2 over the 16 body keypoints, no alignment.
+- PA-MPJPE body: per-frame similarity Procrustes (rotation, translation, scale) first.
+- Hand MPJPE: each hand's 21 MANO-order keypoints relative to its own wrist (the wrist
+  itself contributes 0), left and right averaged (EgoWholeMocap convention).
+- Hand PA-MPJPE: per-frame, per-hand similarity Procrustes on the 21 keypoints.
+- Bone Err.: mean |predicted - true| length over the `skeleton.BONES` segments.
+- Foot Skate: see `foot_skate`.
+"""
+
+from __future__ import annotations
+
+import torch
+
+from body import skeleton
+from body.geometry import procrustes_align
+from body.models.base import segment_lengths
+
+MM = 1000.0
+# Foot contact: a foot keypoint touches the floor (z = 0) while it is below these
+# heights, about 2 cm above where it rests on an average adult standing still (ankle
+# 8 cm, ball of the foot 3 cm): the EgoEgo / EgoAllo style height-threshold contact.
+CONTACT_HEIGHT_M = {"ankle": 0.10, "toe": 0.05}
+
+_BODY = list(skeleton.BODY)
+_HANDS = [list(h) for h in skeleton.HANDS]
+_FOOT = [skeleton.INDEX[f"{s}_{p}"] for p in CONTACT_HEIGHT_M for s in ("left", "right")]
+_FOOT_THRESHOLD = [CONTACT_HEIGHT_M[p] for p in CONTACT_HEIGHT_M for _ in ("left", "right")]
+
+
+def _errors(pred: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
+    return (pred - gt).norm(dim=-1)
+
+
+def mpjpe_body(pred: torch.Tensor, gt: torch.Tensor) -> float:
+    return float(_errors(pred[..., _BODY, :], gt[..., _BODY, :]).mean() * MM)
+
+
+def pa_mpjpe_body(pred: torch.Tensor, gt: torch.Tensor) -> float:
+    p, g = pred[..., _BODY, :], gt[..., _BODY, :]
+    return float(_errors(procrustes_align(p, g), g).mean() * MM)
+
+
+def _wrist_relative(kp: torch.Tensor) -> torch.Tensor:
+    """(..., 56, 3) -> (..., 2, 21, 3): both hands, each relative to its wrist."""
+    hands = torch.stack([kp[..., h, :] for h in _HANDS], dim=-3)
+    return hands - hands[..., :1, :]
+
+
+def mpjpe_hand(pred: torch.Tensor, gt: torch.Tensor) -> float:
+    return float(_errors(_wrist_relative(pred), _wrist_relative(gt)).mean() * MM)
+
+
+def pa_mpjpe_hand(pred: torch.Tensor, gt: torch.Tensor) -> float:
+    p, g = _wrist_relative(pred), _wrist_relative(gt)
+    return float(_errors(procrustes_align(p, g), g).mean() * MM)
+
+
+def bone_err(pred: torch.Tensor, gt: torch.Tensor) -> float:
+    return float((segment_lengths(pred) - segment_lengths(gt)).abs().mean() * MM)
+
+
+def foot_skate(pred: torch.Tensor) -> float:
+    """Mean horizontal displacement (mm per frame) of the ankle and toe keypoints over
+    the frame pairs where the keypoint is in floor contact (below `CONTACT_HEIGHT_M`)
+    in both frames; 0 when a foot never touches the floor. pred: (T, 56, 3).
+
+    A property of the prediction alone: a perfect tracker scores what the true motion
+    scores.
+    """
+    feet = pred[..., _FOOT, :]
+    threshold = torch.tensor(_FOOT_THRESHOLD, dtype=pred.dtype, device=pred.device)
+    contact = feet[..., 2] < threshold
+    both = contact[1:] & contact[:-1]
+    step = (feet[1:, :, :2] - feet[:-1, :, :2]).norm(dim=-1)
+    if not both.any():
+        return 0.0
+    return float(step[both].mean() * MM)
+
+
+def all_metrics(pred: torch.Tensor, gt: torch.Tensor) -> dict[str, float]:
+    """Every metric between two (T, 56, 3) sequences, keyed as in `rewind evaluate --json`."""
+    if pred.shape != gt.shape:
+        raise ValueError(f"prediction {tuple(pred.shape)} and ground truth {tuple(gt.shape)} differ in shape")
+    return {
+        "mpjpe_body": mpjpe_body(pred, gt),
+        "pa_mpjpe_body": pa_mpjpe_body(pred, gt),
+        "mpjpe_hand": mpjpe_hand(pred, gt),
+        "pa_mpjpe_hand": pa_mpjpe_hand(pred, gt),
+        "bone_err": bone_err(pred, gt),
+        "foot_skate": foot_skate(pred),
+    }
