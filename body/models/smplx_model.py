@@ -120,14 +120,14 @@ class SmplxBody(BodyModel):
         offset[:, 0, 2] = -rest_y.amin(dim=-1)
         return offset
 
-    def _to_world(self, points: torch.Tensor, offset: torch.Tensor) -> torch.Tensor:
+    def _place(self, points: torch.Tensor, offset: torch.Tensor) -> torch.Tensor:
         """(B, N, 3) native points -> Z-up world, feet of the rest mesh on the floor."""
         return points @ self.to_world.T + offset
 
     def rest_vertices(self, shape: torch.Tensor) -> torch.Tensor:
         # The identity pose leaves the shaped template as is: no skinning needed.
         native = self.layer.v_template + blend_shapes(shape, self.layer.shapedirs)
-        return self._to_world(native, self._floor_offset(shape))
+        return self._place(native, self._floor_offset(shape))
 
     def forward(
         self,
@@ -163,6 +163,6 @@ class SmplxBody(BodyModel):
         offset = self._floor_offset(shape)
         if translation is not None:
             offset = offset + translation.expand(batch, -1)[:, None]
-        keypoints = self._to_world(out.joints[:, self.keypoint_index], offset)
-        vertices = self._to_world(out.vertices, offset) if with_vertices else None
+        keypoints = self._place(out.joints[:, self.keypoint_index], offset)
+        vertices = self._place(out.vertices, offset) if with_vertices else None
         return BodyOutput(keypoints=keypoints, vertices=vertices)
