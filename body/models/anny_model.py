@@ -152,6 +152,19 @@ class AnnyBody(BodyModel):
         values = [phenotype.get(n, DEFAULT_SHAPE[n]) for n in SHAPE_NAMES]
         return torch.tensor(values, device=self.device).expand(batch_size, -1).clone()
 
+    def sample_shape(self, seed: int, gender: float | None = None) -> torch.Tensor:
+        """(1, 6) a reproducible random adult: male or female (unless `gender` is given),
+        age from young adult to middle age, muscle, weight and proportions spread around
+        the average. Height stays average; `shape_for_height` sets it."""
+        u = torch.rand(5, generator=torch.Generator().manual_seed(seed), dtype=torch.float64).tolist()
+        return self.shape_from_phenotype(
+            gender=float(u[0] < 0.5) if gender is None else gender,
+            age=ADULT_AGE + 0.15 * u[1],
+            muscle=0.2 + 0.6 * u[2],
+            weight=0.2 + 0.6 * u[3],
+            proportions=0.2 + 0.6 * u[4],
+        )
+
     def forward(self, shape, pose=None, translation=None, *, with_vertices=True) -> BodyOutput:
         coeffs = self._shape_coeffs(shape)
         rest_bones = self._rest_bones(coeffs)
