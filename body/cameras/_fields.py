@@ -6,8 +6,10 @@ key, so "rig.json: left.fx: expected a finite number, got 'abc'" tells the user 
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Callable, Mapping
+from pathlib import Path
 from typing import Any, TypeVar
 
 T = TypeVar("T")
@@ -73,3 +75,12 @@ def build(factory: Callable[..., T], prefix: str, **kwargs: Any) -> T:
         return factory(**kwargs)
     except ValueError as exc:
         raise ValueError(f"{prefix}{exc}") from None
+
+
+def read_json(path: str | Path) -> Any:
+    """A JSON file's content; invalid JSON is a ValueError naming the file."""
+    path = Path(path)
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"{path.name}: not valid JSON: {exc}") from None

@@ -37,7 +37,7 @@ import numpy as np
 import torch
 
 from body.cameras._array import Array, require_trailing, safe_sqrt, to_torch
-from body.cameras._fields import FieldReader, build
+from body.cameras._fields import FieldReader, build, read_json
 from body.cameras._numeric import newton, polyder, polyval
 from body.cameras.base import CameraModel, as_float, check_image_size
 
@@ -248,10 +248,7 @@ class OCamCamera(CameraModel):
 def load_ocam_json(path: str | Path) -> OCamCamera:
     """Read an UnrealEgo / EgoWholeMocap `fisheye.calibration.json`."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path.name}: not valid JSON: {exc}") from None
+    data = read_json(path)
     return OCamCamera.from_dict(data, prefix=f"{path.name}: ")
 
 

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from body.cameras._array import Array, require_trailing, to_torch
-from body.cameras._fields import FieldReader
+from body.cameras._fields import FieldReader, read_json
 from body.cameras.base import CameraModel
 from body.cameras.registry import camera_from_dict
 from body.geometry import apply_transform as _transform_points, invert_transform as _invert
@@ -120,10 +120,7 @@ class StereoRig:
 def load_rig(path: str | Path) -> StereoRig:
     """Read a rig.json; errors are prefixed with the file name."""
     path = Path(path)
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ValueError(f"{path.name}: not valid JSON: {exc}") from None
+    data = read_json(path)
     return StereoRig.from_dict(data, prefix=f"{path.name}: ")
 
 
