@@ -122,6 +122,8 @@ class AnnyBody(BodyModel):
         self._tips = slice(0, len(tips))
         self._soles = slice(len(tips), len(tips) + len(soles))
         self._crown = slice(len(tips) + len(soles), len(self._landmarks))
+        self.register_buffer("_left_sole", reference[soles, 0] > 0, persistent=False)
+        self._head = bones["head"]
 
         # keypoints = mixing @ [posed bone heads ; posed tip vertices]
         mixing = torch.zeros(skeleton.NUM_KEYPOINTS, len(self.joint_names) + len(tips))
@@ -165,7 +167,8 @@ class AnnyBody(BodyModel):
             proportions=0.2 + 0.6 * u[4],
         )
 
-    def forward(self, shape, pose=None, translation=None, *, with_vertices=True) -> BodyOutput:
+    def forward(self, shape, pose=None, translation=None, *, with_vertices=True, with_soles=False) -> BodyOutput:
+        """See `BodyModel.forward`; `with_soles` adds each foot's lowest sole height."""
         coeffs = self._shape_coeffs(shape)
         rest_bones = self._rest_bones(coeffs)
         rest_landmarks = self._rest_vertices(coeffs, self._landmarks)
@@ -194,7 +197,18 @@ class AnnyBody(BodyModel):
             tips = self._skin(rest_landmarks[:, self._tips], transforms, self._landmarks[self._tips])
         sources = torch.cat([bone_poses[..., :3, 3], tips], dim=1)
         keypoints = torch.einsum("kj,bjd->bkd", self._mixing, sources) + offset[:, None]
-        return BodyOutput(keypoints=keypoints, vertices=vertices)
+        head = bone_poses[:, self._head].clone()
+        head[:, :3, :3] = head[:, :3, :3] @ self.anny.reference_bone_orientations[self._head].T
+        head[:, :3, 3] += offset
+        sole_heights = None
+        if with_soles:
+            ids = self._landmarks[self._soles]
+            z = self._skin(rest_landmarks[:, self._soles], transforms, ids)[..., 2] + offset[:, 2:]
+            inf = torch.full_like(z, torch.inf)
+            sole_heights = torch.stack(
+                [torch.where(self._left_sole, z, inf).amin(1), torch.where(self._left_sole, inf, z).amin(1)], dim=1
+            )
+        return BodyOutput(keypoints=keypoints, vertices=vertices, head_pose=head, sole_heights=sole_heights)
 
     def rest_vertices(self, shape: torch.Tensor) -> torch.Tensor:
         return self.forward(shape).vertices

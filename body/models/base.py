@@ -24,6 +24,11 @@ from body import skeleton
 class BodyOutput:
     keypoints: torch.Tensor  # (B, 56, 3)
     vertices: torch.Tensor | None  # (B, V, 3); None on the joints-only path
+    # (B, 4, 4) world pose of the head joint, its rotation relative to the rest pose
+    # (identity when the head is upright and faces -Y); None where a model lacks it
+    head_pose: torch.Tensor | None = None
+    # (B, 2) height of the lowest point of the left and right sole, when asked for
+    sole_heights: torch.Tensor | None = None
 
 
 class BodyModel(torch.nn.Module, ABC):

@@ -1,0 +1,108 @@
+"""Synthetic identities: a seed -> a body, a way of moving and a ground-truth identity prior.
+
+Everything is drawn from independent random streams of the seed (shape, style,
+exemplars, appearance), so changing how one is drawn never changes the others.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from body.identity import IdentityPrior, canonicalize
+from body.models.anny_model import AnnyBody
+from synth.fingers import add_fingers, flexion_axes
+from synth.grounding import ground_motion, pose_sequence
+from synth.motion import Motion
+from synth.procedural import ProceduralConfig, procedural_motion
+from synth.style import MotionStyle, apply_style
+
+HEIGHT_RANGE_M = (1.45, 2.05)
+# Adult standing height by gender (mean, sd in metres), clipped to HEIGHT_RANGE_M.
+HEIGHT_BY_GENDER = {0.0: (1.76, 0.09), 1.0: (1.63, 0.08)}
+NUM_EXEMPLARS = 10
+STREAM = {"shape": 0, "style": 1, "exemplars": 2, "appearance": 3, "motion": 4}
+
+
+def stream(seed: int, name: str, *more: int) -> np.random.Generator:
+    """The random stream `name` of identity `seed` (and of a clip, with `more`)."""
+    return np.random.default_rng([seed, STREAM[name], *more])
+
+
+@dataclass(frozen=True)
+class SyntheticIdentity:
+    seed: int
+    shape: tuple[float, ...]  # Anny phenotypes, height solved for height_m
+    height_m: float
+    style: MotionStyle
+
+    @classmethod
+    def from_seed(cls, seed: int, body: AnnyBody) -> SyntheticIdentity:
+        rng = stream(seed, "shape")
+        gender = float(rng.random() < 0.5)
+        base = body.shape_from_phenotype(
+            gender=gender,
+            age=float(rng.uniform(0.67, 0.85)),
+            muscle=float(rng.uniform(0.15, 0.9)),
+            weight=float(rng.uniform(0.15, 0.9)),
+            proportions=float(rng.uniform(0.1, 0.9)),
+        )
+        mean, sd = HEIGHT_BY_GENDER[gender]
+        height = float(np.clip(rng.normal(mean, sd), *HEIGHT_RANGE_M))
+        shape = body.shape_for_height(height, base)
+        return cls(seed, tuple(shape[0].tolist()), height, MotionStyle.random(stream(seed, "style")))
+
+    def shape_tensor(self) -> torch.Tensor:
+        return torch.tensor([self.shape], dtype=torch.float32)
+
+    def perform(self, body: AnnyBody, motion: Motion, rng: np.random.Generator, plant: bool,
+                fingers: bool = True) -> Motion:
+        """`motion` in this person's style, with procedural fingers unless the motion
+        has its own, its feet on the floor."""
+        styled = apply_style(motion, self.style, body.joint_names)
+        if fingers:
+            styled = add_fingers(styled, body.joint_names, flexion_axes(body, self.shape_tensor()), rng,
+                                 self.style.finger_curl)
+        return ground_motion(body, self.shape_tensor(), styled, plant_horizontal=plant)
+
+    def natural_motion(self, body: AnnyBody, seconds: float, *clip: int) -> Motion:
+        """A procedural motion of this person; `clip` numbers separate the streams of
+        different clips (and of the exemplars) so none shares frames with another."""
+        rng = stream(self.seed, "motion", *clip)
+        frames = int(round(seconds * 30.0))
+        # a little extra source so that retiming by the style's tempo still covers `frames`
+        source = procedural_motion(body.joint_names, int(rng.integers(2**31)),
+                                   ProceduralConfig(seconds=(frames + 2) / 30.0 * self.style.tempo))
+        return self.perform(body, source, rng, plant=True).window(0, frames)
+
+    def prior(self, body: AnnyBody, num_exemplars: int = NUM_EXEMPLARS) -> IdentityPrior:
+        """The ground-truth identity prior: height, shape, bone lengths and exemplar
+        poses drawn from a motion of this person reserved for exemplars."""
+        rng = stream(self.seed, "exemplars")
+        source = procedural_motion(body.joint_names, int(rng.integers(2**31)), ProceduralConfig(seconds=30.0))
+        motion = self.perform(body, source, rng, plant=True)
+        poses = canonicalize(pose_sequence(body, self.shape_tensor(), motion))
+        chosen = farthest_point_sampling(poses.reshape(len(poses), -1), num_exemplars)
+        with torch.no_grad():
+            bones = body.bone_lengths(self.shape_tensor())[0].double().numpy()
+        return IdentityPrior(
+            height_m=self.height_m,
+            body_model=body.name,
+            shape_names=body.shape_names,
+            shape=self.shape,
+            bone_lengths=bones,
+            exemplars=poses[chosen],
+            meta={"source": "synthetic ground truth", "identity_seed": self.seed, "style": self.style.to_dict()},
+        )
+
+
+def farthest_point_sampling(points: np.ndarray, count: int) -> np.ndarray:
+    """Indices of `count` mutually distant rows of `points (N, D)`, starting from row 0."""
+    chosen = [0]
+    distance = np.linalg.norm(points - points[0], axis=1)
+    for _ in range(min(count, len(points)) - 1):
+        chosen.append(int(np.argmax(distance)))
+        distance = np.minimum(distance, np.linalg.norm(points - points[chosen[-1]], axis=1))
+    return np.asarray(chosen)

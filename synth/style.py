@@ -1,0 +1,108 @@
+"""Motion style: the way one person moves, kept across all of their motions.
+
+Posture offsets (rotations added on top of any motion) and amplitude / tempo scalings.
+Offsets use the world-aligned axes of Anny's reference pose (+X left, +Y back, +Z up);
+the signs below make a positive value mean what the field name says.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation, Slerp
+
+from synth.motion import Motion
+
+ARM_BONES = tuple(f"{b}.{s}" for b in ("upperarm01", "lowerarm01", "wrist") for s in "LR")
+LEG_BONES = tuple(f"{b}.{s}" for b in ("upperleg01", "lowerleg01", "foot") for s in "LR")
+
+
+@dataclass(frozen=True)
+class MotionStyle:
+    spine_flexion: float = 0.0  # rad, stooping forward
+    head_forward: float = 0.0  # rad, neck flexed, head down and forward
+    head_tilt: float = 0.0  # rad, head leaning to the person's left
+    shoulder_elevation: float = 0.0  # rad, both shoulders raised
+    elbow_carriage: float = 0.0  # rad, elbows held more bent
+    knee_flex: float = 0.0  # rad, knees kept bent
+    foot_turn_out: float = 0.0  # rad, toes turned outwards
+    finger_curl: float = 0.3  # 0 open .. 1 fist, the hands' rest curl
+    arm_swing: float = 1.0  # scale of arm motion about its mean
+    step: float = 1.0  # scale of leg motion (stride) about its mean
+    tempo: float = 1.0  # speed of motion (2 = twice as fast)
+
+    @classmethod
+    def random(cls, rng: np.random.Generator) -> MotionStyle:
+        """A style from the population the synthetic benchmark uses."""
+        return cls(
+            spine_flexion=float(np.clip(rng.normal(0.08, 0.12), -0.12, 0.45)),
+            head_forward=float(rng.uniform(-0.1, 0.4)),
+            head_tilt=float(rng.normal(0.0, 0.08)),
+            shoulder_elevation=float(rng.uniform(-0.08, 0.22)),
+            elbow_carriage=float(rng.uniform(0.0, 0.6)),
+            knee_flex=float(rng.uniform(0.0, 0.25)),
+            foot_turn_out=float(rng.uniform(-0.05, 0.4)),
+            finger_curl=float(rng.uniform(0.1, 0.6)),
+            arm_swing=float(rng.uniform(0.4, 1.6)),
+            step=float(rng.uniform(0.7, 1.3)),
+            tempo=float(rng.uniform(0.8, 1.2)),
+        )
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def _offsets(style: MotionStyle) -> dict[str, np.ndarray]:
+    """Bone -> world-aligned rotation vector of the posture offsets."""
+    x, y, z = np.eye(3)
+    s = style
+    return {
+        "spine03": 0.5 * s.spine_flexion * x,
+        "spine02": 0.5 * s.spine_flexion * x,
+        "neck01": s.head_forward * x - s.head_tilt * y,
+        "clavicle.L": -s.shoulder_elevation * y,
+        "clavicle.R": s.shoulder_elevation * y,
+        "lowerarm01.L": -s.elbow_carriage * x,
+        "lowerarm01.R": -s.elbow_carriage * x,
+        # bent knees, with hips and ankles compensating so the torso stays upright
+        "upperleg01.L": -0.5 * s.knee_flex * x + s.foot_turn_out * z,
+        "upperleg01.R": -0.5 * s.knee_flex * x - s.foot_turn_out * z,
+        "lowerleg01.L": s.knee_flex * x,
+        "lowerleg01.R": s.knee_flex * x,
+        "foot.L": -0.5 * s.knee_flex * x,
+        "foot.R": -0.5 * s.knee_flex * x,
+    }
+
+
+def retime(motion: Motion, tempo: float) -> Motion:
+    """Play `motion` `tempo` times as fast, keeping its frame rate (slerp per bone)."""
+    if tempo == 1.0:
+        return motion
+    frames, joints = motion.rotations.shape[:2]
+    source_t = np.arange(frames)
+    target_t = np.arange(0.0, frames - 1 + 1e-9, tempo)
+    flat = motion.rotations.transpose(1, 0, 2, 3)  # (J, T, 3, 3)
+    rotations = np.stack([Slerp(source_t, Rotation.from_matrix(r))(target_t).as_matrix() for r in flat], axis=1)
+    translation = np.stack([np.interp(target_t, source_t, motion.translation[:, k]) for k in range(3)], axis=1)
+    return Motion(rotations, translation, motion.fps)
+
+
+def _scale_about_mean(rotations: np.ndarray, scale: float) -> np.ndarray:
+    """(T, 3, 3) rotations pushed away from (scale > 1) or towards their mean."""
+    r = Rotation.from_matrix(rotations)
+    mean = r.mean()
+    return (mean * Rotation.from_rotvec(scale * (mean.inv() * r).as_rotvec())).as_matrix()
+
+
+def apply_style(motion: Motion, style: MotionStyle, joint_names: tuple[str, ...]) -> Motion:
+    """`motion` as the person of `style` performs it."""
+    motion = retime(motion, style.tempo)
+    rotations = motion.rotations.copy()
+    index = {n: i for i, n in enumerate(joint_names)}
+    for bones, scale in ((ARM_BONES, style.arm_swing), (LEG_BONES, style.step)):
+        for bone in bones:
+            rotations[:, index[bone]] = _scale_about_mean(rotations[:, index[bone]], scale)
+    for bone, rotvec in _offsets(style).items():
+        rotations[:, index[bone]] = Rotation.from_rotvec(rotvec).as_matrix() @ rotations[:, index[bone]]
+    return Motion(rotations, motion.translation, motion.fps)
