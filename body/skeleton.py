@@ -84,7 +84,6 @@ def _body_bones() -> list[tuple[str, str]]:
     bones = [("neck", "head"), ("left_hip", "right_hip")]
     for s in ("left", "right"):
         bones += [
-            ("neck", f"{s}_shoulder"),
             (f"{s}_shoulder", f"{s}_elbow"),
             (f"{s}_elbow", f"{s}_wrist"),
             (f"{s}_hip", f"{s}_knee"),
@@ -99,15 +98,17 @@ def _indexed(pairs: list[tuple[str, str]]) -> tuple[tuple[int, int], ...]:
 
 
 # Segments whose length a body keeps in every pose (parent, child): what bone lengths,
-# Bone Err. and identity priors are measured on. 14 body + 2 x 20 finger segments.
+# Bone Err. and identity priors are measured on. 12 body + 2 x 20 finger segments.
 BODY_BONES = _indexed(_body_bones())
 HAND_BONES = _indexed(_hand_bones("left") + _hand_bones("right"))
 BONES = BODY_BONES + HAND_BONES
 BONE_NAMES: tuple[str, ...] = tuple(f"{KEYPOINT_NAMES[a]}-{KEYPOINT_NAMES[b]}" for a, b in BONES)
 
-# Graph of the graph networks: the bones plus the two torso sides, which tie the upper
-# and lower body together but stretch when the spine bends (so they are not bones).
-GRAPH_EDGES = BONES + _indexed([("left_shoulder", "left_hip"), ("right_shoulder", "right_hip")])
+# Graph of the graph networks: the bones plus the shoulder girdle and the torso sides,
+# which stretch when the shoulders shrug or the spine bends (so they are not bones).
+GRAPH_EDGES = BONES + _indexed(
+    [("neck", f"{s}_shoulder") for s in ("left", "right")] + [(f"{s}_shoulder", f"{s}_hip") for s in ("left", "right")]
+)
 
 
 def _mirror_name(name: str) -> str:

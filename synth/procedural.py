@@ -63,9 +63,15 @@ def _envelope(t: np.ndarray, start: float, stop: float, fade: float) -> np.ndarr
     return smoothstep((t - start + fade / 2) / fade) * smoothstep((stop + fade / 2 - t) / fade)
 
 
+# Anny's reference pose holds the arms out at about 40 degrees; people let them hang.
+ARM_HANG = 0.62
+
+
 def _breathe_and_sway(ch: JointChannels, t: np.ndarray, rng: np.random.Generator, fps: float) -> None:
-    """Always on: breathing in the chest, a slow weight shift and head drift."""
+    """Always on: arms hanging, breathing in the chest, a slow weight shift and head drift."""
     n = len(t)
+    for side, s in SIDES:
+        ch.add(f"upperarm01.{side}", Y, s * ARM_HANG)
     ch.add("spine02", X, 0.015 * np.sin(2 * np.pi * t / rng.uniform(3.5, 5.0)))
     ch.add("root", Y, smooth_noise(rng, n, fps, 2.5, 0.02))
     ch.add("spine04", Y, smooth_noise(rng, n, fps, 2.5, 0.02))

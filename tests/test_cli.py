@@ -24,7 +24,7 @@ def test_rewind_body_builds_a_body_of_exactly_the_asked_height(anny_body, capsys
     out = _json_out(capsys, ["body", "--height", "1.75", "--json"])
     assert out["height_m"] == pytest.approx(1.75, abs=0.003)
     assert len(out["names"]) == 56 and np.asarray(out["keypoints"]).shape == (56, 3)
-    assert len(out["bone_lengths"]) == 54 and all(0 < v < 1 for v in out["bone_lengths"].values())
+    assert len(out["bone_lengths"]) == 52 and all(0 < v < 1 for v in out["bone_lengths"].values())
 
 
 @pytest.mark.slow

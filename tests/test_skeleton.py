@@ -27,7 +27,7 @@ def test_mirror_swaps_sides_and_is_an_involution():
 
 
 def test_bones_form_a_tree_per_part_and_the_graph_connects_everything():
-    assert len(skeleton.BODY_BONES) == 14 and len(skeleton.HAND_BONES) == 40
+    assert len(skeleton.BODY_BONES) == 12 and len(skeleton.HAND_BONES) == 40
     children = [b for _, b in skeleton.BONES]
     assert len(children) == len(set(children)), "each keypoint has at most one parent bone"
     reached, frontier = {0}, [0]

@@ -284,7 +284,7 @@ def test_standing_height_and_bone_lengths_shapes(model):
     assert height.shape == (3,)
     assert ((1.4 < height) & (height < 2.1)).all()
     bones = model.bone_lengths(shape)
-    assert bones.shape == (3, len(skeleton.BONES)) == (3, 54)
+    assert bones.shape == (3, len(skeleton.BONES)) == (3, 52)
     assert (bones > 0).all()
 
 
