@@ -1,0 +1,100 @@
+"""`rewind synth`: the synthetic world — clips, enrolment photos and benchmark datasets."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from cli.common import CommandError, print_json
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "synth",
+        help="make synthetic clips, enrolment photos and datasets",
+        description=(
+            "The synthetic world: seeded identities (an Anny body, a height and a way of moving of "
+            "their own) seen through a head-mounted stereo fisheye rig. Everything is reproducible "
+            "from its seeds."
+        ),
+    )
+    commands = p.add_subparsers(dest="synth_command", metavar="WHAT", required=True)
+
+    clip = commands.add_parser(
+        "clip",
+        help="one clip in the clip format, with ground truth",
+        description=(
+            "Write one clip directory (rig.json, poses.json, keypoints2d.json, left.mp4/right.mp4, "
+            "gt.json with the identity prior) of an identity performing a motion: the procedural "
+            "source by default, or a BVH file retargeted onto the identity."
+        ),
+        epilog="Example: rewind synth clip --out clips/demo --seconds 10 --identity-seed 3",
+    )
+    clip.add_argument("--out", required=True, metavar="DIR", help="clip directory to write (created)")
+    clip.add_argument("--seconds", type=float, default=10.0, help="duration (default 10 s)")
+    clip.add_argument("--identity-seed", type=int, default=0, metavar="N", help="which identity (default 0)")
+    clip.add_argument("--clip-seed", type=int, default=0, metavar="N",
+                      help="which motion and noise draw of that identity (default 0)")
+    clip.add_argument("--bvh", metavar="FILE", help="body motion from a .bvh / .bvh.gz file instead of the procedural source")
+    clip.add_argument("--mapping", metavar="JSON", help="joint-name mapping for a BVH skeleton the toolkit does not recognise")
+    clip.add_argument("--hand-bvh", metavar="FILE", help="finger motion from a hand-only BVH (ManipNet layout)")
+    clip.add_argument("--no-render", action="store_true", help="skip the images: keypoint-level clip only")
+    clip.add_argument("--no-pose-noise", action="store_true", help="report the true camera poses (no SLAM-like noise)")
+    clip.add_argument("--json", action="store_true", help="print a JSON summary")
+    clip.set_defaults(run=run_clip)
+
+
+def run_clip(args: argparse.Namespace) -> int:
+    from body.models.anny_model import AnnyBody
+    from synth.clip import write_clip
+    from synth.identity import SyntheticIdentity
+    from synth.simulate import SimulationConfig, simulate
+
+    if not 0 < args.seconds <= 600:
+        raise CommandError(f"--seconds {args.seconds}: expected a duration in (0, 600]")
+    if args.mapping and not args.bvh:
+        raise CommandError("--mapping applies to --bvh")
+    start = time.perf_counter()
+    body = AnnyBody()
+    identity = SyntheticIdentity.from_seed(args.identity_seed, body)
+    if args.bvh or args.hand_bvh:
+        from synth.retarget import bvh_motion
+
+        motion = bvh_motion(body, identity, args.seconds, args.clip_seed, args.bvh, args.mapping, args.hand_bvh)
+    else:
+        motion = identity.natural_motion(body, args.seconds, args.clip_seed)
+    config = SimulationConfig(pose_noise=None) if args.no_pose_noise else SimulationConfig()
+    clip = simulate(body, identity, motion, args.clip_seed, config, render=not args.no_render)
+    out = write_clip(
+        args.out,
+        rig=_rig(config),
+        camera_poses=clip.camera_poses,
+        fps=clip.fps,
+        keypoints2d=clip.observations["detections"],
+        gt=clip.ground_truth(),
+        images=clip.images,
+    )
+    summary = {
+        "out": str(Path(out)),
+        "frames": len(clip.keypoints),
+        "fps": clip.fps,
+        "identity_seed": args.identity_seed,
+        "height_m": round(identity.height_m, 4),
+        "rendered": clip.images is not None,
+        "visible_fraction": round(float(clip.observations["visible"].mean()), 4),
+        "seconds": round(time.perf_counter() - start, 2),
+    }
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"wrote {summary['out']}: {summary['frames']} frames of identity {args.identity_seed} "
+              f"({summary['height_m']:.2f} m), {100 * summary['visible_fraction']:.0f}% of keypoints visible, "
+              f"{summary['seconds']:.1f} s")
+    return 0
+
+
+def _rig(config):
+    from synth.rig import default_rig
+
+    return default_rig(config.rig)
