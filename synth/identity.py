@@ -74,17 +74,30 @@ class SyntheticIdentity:
         frames = int(round(seconds * 30.0))
         # a little extra source so that retiming by the style's tempo still covers `frames`
         source = procedural_motion(body.joint_names, int(rng.integers(2**31)),
-                                   ProceduralConfig(seconds=(frames + 2) / 30.0 * self.style.tempo))
+                                   self._procedural((frames + 2) / 30.0 * self.style.tempo))
         return self.perform(body, source, rng, plant=True).window(0, frames)
 
-    def prior(self, body: AnnyBody, num_exemplars: int = NUM_EXEMPLARS) -> IdentityPrior:
-        """The ground-truth identity prior: height, shape, bone lengths and exemplar
-        poses drawn from a motion of this person reserved for exemplars."""
+    def _procedural(self, seconds: float) -> ProceduralConfig:
+        """The procedural source as this person uses it: their mix of activities."""
+        return ProceduralConfig(seconds=seconds, weights=self.style.activity_weights,
+                                gesture_height=self.style.gesture_height)
+
+    def exemplar_poses(self, body: AnnyBody, count: int = NUM_EXEMPLARS) -> Motion:
+        """`count` mutually different natural poses of this person (world frame, as a
+        motion of `count` frames), from a motion reserved for them: never from a clip."""
         rng = stream(self.seed, "exemplars")
-        source = procedural_motion(body.joint_names, int(rng.integers(2**31)), ProceduralConfig(seconds=30.0))
+        source = procedural_motion(body.joint_names, int(rng.integers(2**31)), self._procedural(30.0))
         motion = self.perform(body, source, rng, plant=True)
-        poses = canonicalize(pose_sequence(body, self.shape_tensor(), motion))
-        chosen = farthest_point_sampling(poses.reshape(len(poses), -1), num_exemplars)
+        # one pose from each of `count` equal stretches of the motion: typical poses of
+        # the person, spread over all they did
+        edges = np.linspace(0, len(motion), count + 1).astype(int)
+        chosen = np.array([rng.integers(a, b) for a, b in zip(edges[:-1], edges[1:])])
+        return Motion(motion.rotations[chosen], motion.translation[chosen], motion.fps)
+
+    def prior(self, body: AnnyBody, num_exemplars: int = NUM_EXEMPLARS) -> IdentityPrior:
+        """The ground-truth identity prior: height, shape, bone lengths and the
+        exemplar poses in canonical form."""
+        exemplars = canonicalize(pose_sequence(body, self.shape_tensor(), self.exemplar_poses(body, num_exemplars)))
         with torch.no_grad():
             bones = body.bone_lengths(self.shape_tensor())[0].double().numpy()
         return IdentityPrior(
@@ -93,16 +106,6 @@ class SyntheticIdentity:
             shape_names=body.shape_names,
             shape=self.shape,
             bone_lengths=bones,
-            exemplars=poses[chosen],
+            exemplars=exemplars,
             meta={"source": "synthetic ground truth", "identity_seed": self.seed, "style": self.style.to_dict()},
         )
-
-
-def farthest_point_sampling(points: np.ndarray, count: int) -> np.ndarray:
-    """Indices of `count` mutually distant rows of `points (N, D)`, starting from row 0."""
-    chosen = [0]
-    distance = np.linalg.norm(points - points[0], axis=1)
-    for _ in range(min(count, len(points)) - 1):
-        chosen.append(int(np.argmax(distance)))
-        distance = np.minimum(distance, np.linalg.norm(points - points[chosen[-1]], axis=1))
-    return np.asarray(chosen)

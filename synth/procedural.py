@@ -29,6 +29,7 @@ class ProceduralConfig:
     crossfade_s: float = 0.5
     # relative frequency of each activity in ACTIVITIES order
     weights: tuple[float, ...] = (1.0, 1.5, 2.0, 0.7, 1.0)
+    gesture_height: float = 0.0  # rad added to the forearm raise of gestures
 
 
 def procedural_motion(joint_names: tuple[str, ...], seed: int, config: ProceduralConfig = ProceduralConfig()) -> Motion:
@@ -46,7 +47,7 @@ def procedural_motion(joint_names: tuple[str, ...], seed: int, config: Procedura
         kind = ACTIVITIES[rng.choice(len(ACTIVITIES), p=p)]
         length = rng.uniform(config.min_activity_s, config.max_activity_s)
         envelope = _envelope(t, start, start + length, config.crossfade_s)
-        yaw_rate += envelope * _ACTIVITY[kind](ch, t, envelope, rng, config.fps)
+        yaw_rate += envelope * _ACTIVITY[kind](ch, t, envelope, rng, config)
         start += length
 
     _breathe_and_sway(ch, t, rng, config.fps)
@@ -79,32 +80,33 @@ def _breathe_and_sway(ch: JointChannels, t: np.ndarray, rng: np.random.Generator
     ch.add("neck01", X, smooth_noise(rng, n, fps, 2.0, 0.06))
 
 
-def _idle(ch, t, w, rng, fps) -> float:
+def _idle(ch, t, w, rng, config) -> float:
     """Standing: arms hang with small drift, weight on one leg."""
     n = len(t)
     for side, s in SIDES:
-        ch.add(f"upperarm01.{side}", X, w * smooth_noise(rng, n, fps, 2.0, 0.05))
-        ch.add(f"lowerarm01.{side}", X, w * (-0.15 + smooth_noise(rng, n, fps, 2.0, 0.08)))
+        ch.add(f"upperarm01.{side}", X, w * smooth_noise(rng, n, config.fps, 2.0, 0.05))
+        ch.add(f"lowerarm01.{side}", X, w * (-0.15 + smooth_noise(rng, n, config.fps, 2.0, 0.08)))
     lean = rng.choice([-1.0, 1.0]) * rng.uniform(0.02, 0.05)
     ch.add("root", Y, w * lean)
     return 0.0
 
 
-def _gesture(ch, t, w, rng, fps) -> float:
+def _gesture(ch, t, w, rng, config) -> float:
     """Talking with the hands: forearms raised, beats of the hands and wrists."""
     n = len(t)
     for side, s in SIDES:
         active = rng.uniform(0.3, 1.0)
-        ch.add(f"upperarm01.{side}", X, w * active * (-0.25 + smooth_noise(rng, n, fps, 0.8, 0.2)))
-        ch.add(f"upperarm01.{side}", Y, w * active * s * (-0.15 + smooth_noise(rng, n, fps, 0.9, 0.1)))
-        ch.add(f"lowerarm01.{side}", X, w * active * (-1.1 + smooth_noise(rng, n, fps, 0.6, 0.35)))
-        ch.add(f"wrist.{side}", Z, w * active * s * smooth_noise(rng, n, fps, 0.5, 0.4))
-        ch.add(f"wrist.{side}", X, w * active * smooth_noise(rng, n, fps, 0.5, 0.25))
-    ch.add("spine03", Z, w * smooth_noise(rng, n, fps, 1.2, 0.08))
+        ch.add(f"upperarm01.{side}", X, w * active * (-0.25 + smooth_noise(rng, n, config.fps, 0.8, 0.2)))
+        ch.add(f"upperarm01.{side}", Y, w * active * s * (-0.15 + smooth_noise(rng, n, config.fps, 0.9, 0.1)))
+        raise_ = -1.1 - config.gesture_height
+        ch.add(f"lowerarm01.{side}", X, w * active * (raise_ + smooth_noise(rng, n, config.fps, 0.6, 0.35)))
+        ch.add(f"wrist.{side}", Z, w * active * s * smooth_noise(rng, n, config.fps, 0.5, 0.4))
+        ch.add(f"wrist.{side}", X, w * active * smooth_noise(rng, n, config.fps, 0.5, 0.25))
+    ch.add("spine03", Z, w * smooth_noise(rng, n, config.fps, 1.2, 0.08))
     return 0.0
 
 
-def _walk(ch, t, w, rng, fps) -> float:
+def _walk(ch, t, w, rng, config) -> float:
     """Walking: hip, knee and ankle cycles, counter-swinging arms, pelvis and torso twist."""
     cadence = rng.uniform(0.85, 1.05)  # strides per second
     phase = 2 * np.pi * cadence * t + rng.uniform(0, 2 * np.pi)
@@ -124,7 +126,7 @@ def _walk(ch, t, w, rng, fps) -> float:
     return turning
 
 
-def _turn(ch, t, w, rng, fps) -> float:
+def _turn(ch, t, w, rng, config) -> float:
     """Turning on the spot with small steps."""
     phase = 2 * np.pi * 1.4 * t
     for side, s in SIDES:
@@ -136,7 +138,7 @@ def _turn(ch, t, w, rng, fps) -> float:
     return rng.choice([-1.0, 1.0]) * rng.uniform(0.6, 1.3)
 
 
-def _reach(ch, t, w, rng, fps) -> float:
+def _reach(ch, t, w, rng, config) -> float:
     """Reaching forward, up or down with one or both arms; the torso helps."""
     n = len(t)
     sides = [SIDES[rng.integers(2)]] if rng.random() < 0.7 else list(SIDES)
@@ -145,7 +147,7 @@ def _reach(ch, t, w, rng, fps) -> float:
         ch.add(f"upperarm01.{side}", X, w * -(0.9 + 0.7 * height))
         ch.add(f"upperarm01.{side}", Y, w * s * rng.uniform(-0.3, 0.2))
         ch.add(f"lowerarm01.{side}", X, w * -rng.uniform(0.05, 0.5))
-        ch.add(f"wrist.{side}", X, w * smooth_noise(rng, n, fps, 0.7, 0.2))
+        ch.add(f"wrist.{side}", X, w * smooth_noise(rng, n, config.fps, 0.7, 0.2))
     bend = max(0.0, -height) * 0.6 + 0.1
     ch.add("spine03", X, w * bend)
     ch.add("spine01", X, w * bend * 0.5)

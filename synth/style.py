@@ -27,30 +27,41 @@ class MotionStyle:
     elbow_carriage: float = 0.0  # rad, elbows held more bent
     knee_flex: float = 0.0  # rad, knees kept bent
     foot_turn_out: float = 0.0  # rad, toes turned outwards
+    stance_width: float = 0.0  # rad, legs spread (hip abduction)
+    arm_carriage: float = 0.0  # rad, arms held away from the body (shoulder abduction)
     finger_curl: float = 0.3  # 0 open .. 1 fist, the hands' rest curl
     arm_swing: float = 1.0  # scale of arm motion about its mean
     step: float = 1.0  # scale of leg motion (stride) about its mean
     tempo: float = 1.0  # speed of motion (2 = twice as fast)
+    gesture_height: float = 0.0  # rad, how high the hands come up when talking
+    # how often the person idles, gestures, walks, turns, reaches (synth.procedural.ACTIVITIES)
+    activity_weights: tuple[float, ...] = (1.0, 1.5, 2.0, 0.7, 1.0)
 
     @classmethod
     def random(cls, rng: np.random.Generator) -> MotionStyle:
         """A style from the population the synthetic benchmark uses."""
         return cls(
-            spine_flexion=float(np.clip(rng.normal(0.08, 0.12), -0.12, 0.45)),
-            head_forward=float(rng.uniform(-0.1, 0.4)),
-            head_tilt=float(rng.normal(0.0, 0.08)),
-            shoulder_elevation=float(rng.uniform(-0.08, 0.22)),
-            elbow_carriage=float(rng.uniform(0.0, 0.6)),
-            knee_flex=float(rng.uniform(0.0, 0.25)),
-            foot_turn_out=float(rng.uniform(-0.05, 0.4)),
+            spine_flexion=float(np.clip(rng.normal(0.1, 0.15), -0.15, 0.5)),
+            head_forward=float(rng.uniform(-0.15, 0.5)),
+            head_tilt=float(rng.normal(0.0, 0.1)),
+            shoulder_elevation=float(rng.uniform(-0.1, 0.3)),
+            elbow_carriage=float(rng.uniform(0.0, 0.8)),
+            knee_flex=float(rng.uniform(0.0, 0.35)),
+            foot_turn_out=float(rng.uniform(-0.1, 0.5)),
+            stance_width=float(rng.uniform(-0.03, 0.15)),
+            arm_carriage=float(rng.uniform(-0.05, 0.3)),
             finger_curl=float(rng.uniform(0.1, 0.6)),
             arm_swing=float(rng.uniform(0.4, 1.6)),
             step=float(rng.uniform(0.7, 1.3)),
             tempo=float(rng.uniform(0.8, 1.2)),
+            gesture_height=float(rng.uniform(-0.4, 0.5)),
+            activity_weights=tuple(float(w) for w in rng.gamma(2.0, 1.0, size=5) * (1.0, 1.5, 2.0, 0.7, 1.0)),
         )
 
-    def to_dict(self) -> dict[str, float]:
-        return asdict(self)
+    def to_dict(self) -> dict[str, float | list[float]]:
+        d = asdict(self)
+        d["activity_weights"] = list(self.activity_weights)
+        return d
 
 
 def _offsets(style: MotionStyle) -> dict[str, np.ndarray]:
@@ -66,8 +77,10 @@ def _offsets(style: MotionStyle) -> dict[str, np.ndarray]:
         "lowerarm01.L": -s.elbow_carriage * x,
         "lowerarm01.R": -s.elbow_carriage * x,
         # bent knees, with hips and ankles compensating so the torso stays upright
-        "upperleg01.L": -0.5 * s.knee_flex * x + s.foot_turn_out * z,
-        "upperleg01.R": -0.5 * s.knee_flex * x - s.foot_turn_out * z,
+        "upperleg01.L": -0.5 * s.knee_flex * x + s.foot_turn_out * z - s.stance_width * y,
+        "upperleg01.R": -0.5 * s.knee_flex * x - s.foot_turn_out * z + s.stance_width * y,
+        "upperarm01.L": -s.arm_carriage * y,
+        "upperarm01.R": s.arm_carriage * y,
         "lowerleg01.L": s.knee_flex * x,
         "lowerleg01.R": s.knee_flex * x,
         "foot.L": -0.5 * s.knee_flex * x,
