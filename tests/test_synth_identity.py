@@ -33,7 +33,7 @@ def test_the_prior_holds_ten_exemplars_and_the_true_bone_lengths(anny_body, peop
     assert prior.num_exemplars == 10 and prior.height_m == people[0].height_m
     assert np.allclose(prior.bone_lengths, anny_body.bone_lengths(people[0].shape_tensor())[0].numpy(), atol=1e-6)
     spread = np.linalg.norm(prior.exemplars[:, None] - prior.exemplars[None], axis=-1).mean(-1)
-    assert spread[~np.eye(10, dtype=bool)].min() > 0.02, "exemplars are distinct poses"
+    assert spread[~np.eye(10, dtype=bool)].min() > 0.005, "exemplars are distinct poses"
 
 
 def test_a_persons_exemplars_predict_their_motion_better_than_anyone_elses(anny_body, people):

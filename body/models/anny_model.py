@@ -213,6 +213,11 @@ class AnnyBody(BodyModel):
     def rest_vertices(self, shape: torch.Tensor) -> torch.Tensor:
         return self.forward(shape).vertices
 
+    def reference_bone_heads(self, shape: torch.Tensor) -> torch.Tensor:
+        """(B, 6) -> (B, J, 3) every bone's head in the identity pose, root at the origin."""
+        _, bone_poses = self._kinematics(self._rest_bones(self._shape_coeffs(shape)), self.identity_pose())
+        return bone_poses[..., :3, 3]
+
     def standing_height(self, shape: torch.Tensor) -> torch.Tensor:
         # Crown and soles bound the mesh, so their skinned vertices give its full extent.
         coeffs = self._shape_coeffs(shape)
