@@ -6,7 +6,8 @@ after a fixed rest correction `Q` that turns the Anny reference bone onto the BV
 bone: the hips and chest get a full frame (bone direction plus the left-right axis of
 their thighs or shoulders); every other bone turns its parent's correction by the
 smallest rotation that matches its own direction, so twists stay consistent down the
-chain. Bones the BVH does not drive (twist bones, extra spine segments) follow their
+chain; the head, whose rest pose no file pins down, faces where the chest faces on
+average over the clip. Bones the BVH does not drive (twist bones, extra spine segments) follow their
 parent. The root path is scaled by the ratio of leg lengths; the feet are then put on
 the floor by `synth.grounding`.
 """
@@ -155,6 +156,13 @@ def retarget(body: AnnyBody, shape: torch.Tensor, bvh: BvhMotion, joint_map: Joi
         Q[c] = q
 
     G = np.einsum("ab,tjbc,dc->tjad", C, bvh.global_rotations(), C)  # world deltas from the BVH rest
+    if "head" in Q and "chest" in Q:
+        # A BVH rest pose says nothing about where its head looks, and the head sets the
+        # camera view: on average over the clip, the head faces where the chest faces.
+        from scipy.spatial.transform import Rotation
+
+        on_chest = np.swapaxes(G[:, index["chest"]], -1, -2) @ G[:, index["head"]]
+        Q["head"] = Rotation.from_matrix(on_chest).mean().as_matrix().T @ Q["chest"]
     frames = len(G)
     delta = np.tile(np.eye(3), (frames, len(body.joint_names), 1, 1))
     driven = {bone[ANNY_BONE[c]]: G[:, index[c]] @ Q[c] for c in Q}
