@@ -44,6 +44,22 @@ def add_parser(sub) -> None:
     clip.add_argument("--json", action="store_true", help="print a JSON summary")
     clip.set_defaults(run=run_clip)
 
+    dataset = commands.add_parser(
+        "dataset",
+        help="the sharded benchmark: train/val/test splits by identity",
+        description=(
+            "Write the synthetic benchmark a config describes (identities per split, clips, "
+            "lengths, motion sources, noise): memory-mappable shards of clips plus each split's "
+            "ground-truth identity priors. Interrupted builds resume where they stopped."
+        ),
+        epilog="Example: rewind synth dataset --out data/synthetic --config benchmarks/configs/synthetic.yaml",
+    )
+    dataset.add_argument("--out", required=True, metavar="DIR", help="dataset directory")
+    dataset.add_argument("--config", required=True, metavar="BENCHMARK.yaml", help="the benchmark definition")
+    dataset.add_argument("--splits", metavar="A,B", help="only these splits (default: all of the config)")
+    dataset.add_argument("--json", action="store_true", help="print a JSON summary")
+    dataset.set_defaults(run=run_dataset)
+
 
 def run_clip(args: argparse.Namespace) -> int:
     from body.models.anny_model import AnnyBody
@@ -98,3 +114,25 @@ def _rig(config):
     from synth.rig import default_rig
 
     return default_rig(config.rig)
+
+
+def run_dataset(args: argparse.Namespace) -> int:
+    import json
+
+    from synth.dataset import BenchmarkConfig, build_dataset
+
+    if not Path(args.config).is_file():
+        raise CommandError(f"--config {args.config}: no such file")
+    config = BenchmarkConfig.load(args.config)
+    splits = args.splits.split(",") if args.splits else None
+    unknown = [s for s in splits or [] if s not in config.splits]
+    if unknown:
+        raise CommandError(f"--splits: {', '.join(unknown)} not in {args.config} (it has {', '.join(config.splits)})")
+    out = build_dataset(args.out, config, splits, progress=not args.json)
+    summary = json.loads((out / "dataset.json").read_text())
+    if args.json:
+        print_json({"out": str(out), "splits": summary["splits"], "bvh_files": summary["bvh_files"]})
+    else:
+        for name, split in summary["splits"].items():
+            print(f"{name}: {split['clips']} clips of {split['frames_per_clip']} frames in {split['shards']} shards")
+    return 0

@@ -1,0 +1,280 @@
+"""The synthetic benchmark on disk, and torch datasets of T-frame windows over it.
+
+Layout written by `build_dataset`:
+
+    DIR/dataset.json                  the benchmark config, counts, code version
+    DIR/rig.json                      the rig every clip uses
+    DIR/{split}/identities.json       identity seed -> ground-truth identity prior
+    DIR/{split}/shard-00000/*.npy     one array per field, clips stacked (memory-mappable):
+        keypoints (N, T, 56, 3)       world ground truth, metres
+        camera_poses (N, T, 2, 4, 4)  camera-to-world as a tracker receives them
+        detections (N, T, 2, 56, 3)   simulated detector output [u, v, confidence]
+        visible (N, T, 2, 56)         true visibility (field of view and self-occlusion)
+        identity_seed, clip_seed (N,), source (N,) "procedural" | BVH file name
+
+A shard appears atomically (written aside, then renamed), so an interrupted build
+resumes where it stopped. `OnTheFlyWindows` makes the same items without any files.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import shutil
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+
+from body.cameras import save_rig
+from body.identity import IdentityPrior
+from synth.observations import DetectorNoise
+from synth.rig import PoseNoise, default_rig
+
+FIELDS = ("keypoints", "camera_poses", "detections", "visible", "identity_seed", "clip_seed", "source")
+
+
+@dataclass(frozen=True)
+class SplitConfig:
+    identities: int
+    first_identity_seed: int
+    clips_per_identity: int
+    clip_frames: int
+    first_clip_seed: int = 0
+    sources: tuple[str, ...] = ("procedural", "bvh")
+
+    def identity_seeds(self) -> list[int]:
+        return list(range(self.first_identity_seed, self.first_identity_seed + self.identities))
+
+
+@dataclass(frozen=True)
+class BenchmarkConfig:
+    name: str
+    splits: dict[str, SplitConfig]
+    fps: float = 30.0
+    bvh_fraction: float = 0.5
+    bvh_dir: str = "mocap/bandai_namco_1"
+    render: bool = False
+    pose_noise: PoseNoise = field(default_factory=PoseNoise)
+    detector: DetectorNoise = field(default_factory=DetectorNoise)
+    shard_clips: int = 32
+
+    @classmethod
+    def load(cls, path: str | Path) -> BenchmarkConfig:
+        import yaml
+
+        data = yaml.safe_load(Path(path).read_text())
+        try:
+            splits = {
+                name: SplitConfig(**{k: tuple(v) if k == "sources" else v for k, v in split.items()})
+                for name, split in data.pop("splits").items()
+            }
+            return cls(
+                splits=splits,
+                pose_noise=PoseNoise(**data.pop("pose_noise", {})),
+                detector=DetectorNoise(**data.pop("detector", {})),
+                **data,
+            )
+        except (TypeError, KeyError, AttributeError) as e:
+            raise ValueError(f"{path}: not a benchmark config ({e})") from None
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+
+def data_root() -> Path:
+    """`REWIND_DATA`, else the shared data folder beside the checkout."""
+    return Path(os.environ.get("REWIND_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
+
+
+def code_version() -> str:
+    try:
+        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                             cwd=Path(__file__).resolve().parent, check=True)
+        return out.stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
+class ClipMaker:
+    """Makes the clips of a benchmark, one (identity, clip seed) at a time."""
+
+    def __init__(self, config: BenchmarkConfig, body=None) -> None:
+        from body.models.anny_model import AnnyBody
+
+        self.config = config
+        self.body = body or AnnyBody()
+        self.rig = default_rig()
+        folder = data_root() / config.bvh_dir
+        self.bvh_files = sorted(folder.glob("*.bvh*")) if folder.is_dir() else []
+        self._identities: dict[int, Any] = {}
+        self._priors: dict[int, IdentityPrior] = {}
+
+    def identity(self, seed: int):
+        from synth.identity import SyntheticIdentity
+
+        if seed not in self._identities:
+            self._identities[seed] = SyntheticIdentity.from_seed(seed, self.body)
+        return self._identities[seed]
+
+    def prior(self, seed: int) -> IdentityPrior:
+        if seed not in self._priors:
+            self._priors[seed] = self.identity(seed).prior(self.body)
+        return self._priors[seed]
+
+    def make(self, identity_seed: int, clip_seed: int, frames: int, sources: tuple[str, ...]) -> dict[str, Any]:
+        from synth.retarget import bvh_motion
+        from synth.simulate import SimulationConfig, simulate
+
+        identity = self.identity(identity_seed)
+        rng = np.random.default_rng([identity_seed, 7, clip_seed])
+        motion, source = None, "procedural"
+        if "bvh" in sources and self.bvh_files and rng.random() < self.config.bvh_fraction:
+            path = self.bvh_files[rng.integers(len(self.bvh_files))]
+            candidate = bvh_motion(self.body, identity, None, clip_seed, path)
+            if len(candidate) >= frames:
+                start = int(rng.integers(len(candidate) - frames + 1))
+                motion, source = candidate.window(start, start + frames), path.name
+        if motion is None:
+            motion = identity.natural_motion(self.body, frames / self.config.fps, clip_seed)
+        sim = simulate(
+            self.body, identity, motion, clip_seed,
+            SimulationConfig(pose_noise=self.config.pose_noise, detector=self.config.detector),
+            rig=self.rig, render=self.config.render, prior=self.prior(identity_seed),
+        )
+        return {
+            "keypoints": sim.keypoints.astype(np.float32),
+            "camera_poses": sim.camera_poses.astype(np.float32),
+            "detections": sim.observations["detections"].astype(np.float32),
+            "visible": sim.observations["visible"],
+            "identity_seed": identity_seed,
+            "clip_seed": clip_seed,
+            "source": source,
+        }
+
+
+def split_jobs(split: SplitConfig) -> list[tuple[int, int]]:
+    """(identity seed, clip seed) of every clip of a split, in a fixed order."""
+    return [(s, split.first_clip_seed + c) for s in split.identity_seeds() for c in range(split.clips_per_identity)]
+
+
+def build_dataset(out: str | Path, config: BenchmarkConfig, splits: list[str] | None = None, progress=True) -> Path:
+    """Write (or finish writing) the benchmark under `out`."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    maker = ClipMaker(config)
+    save_rig(maker.rig, out / "rig.json")
+    summary = {"config": config.to_dict(), "code_version": code_version(), "bvh_files": len(maker.bvh_files),
+               "splits": {}}
+    for name in splits or list(config.splits):
+        split = config.splits[name]
+        folder = out / name
+        folder.mkdir(exist_ok=True)
+        jobs = split_jobs(split)
+        shards = [jobs[a : a + config.shard_clips] for a in range(0, len(jobs), config.shard_clips)]
+        bar = tqdm(total=len(jobs), desc=f"{name}", unit="clip", disable=not progress)
+        for k, shard in enumerate(shards):
+            final = folder / f"shard-{k:05d}"
+            if not final.exists():
+                clips = []
+                for identity_seed, clip_seed in shard:
+                    clips.append(maker.make(identity_seed, clip_seed, split.clip_frames, split.sources))
+                    bar.update(1)
+                _write_shard(final, clips)
+            else:
+                bar.update(len(shard))
+        bar.close()
+        priors = {str(s): maker.prior(s).to_dict() for s in split.identity_seeds()}
+        (folder / "identities.json").write_text(json.dumps(priors))
+        summary["splits"][name] = {"clips": len(jobs), "frames_per_clip": split.clip_frames, "shards": len(shards)}
+    (out / "dataset.json").write_text(json.dumps(summary, indent=1))
+    return out
+
+
+def _write_shard(final: Path, clips: list[dict[str, Any]]) -> None:
+    tmp = final.with_name(final.name + ".partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    for key in FIELDS:
+        np.save(tmp / f"{key}.npy", np.stack([np.asarray(c[key]) for c in clips]))
+    tmp.rename(final)
+
+
+# -- torch datasets ---------------------------------------------------------------------
+
+
+def prior_tensors(prior: IdentityPrior) -> dict[str, torch.Tensor]:
+    """The four identity priors a tracker may be conditioned on."""
+    return {
+        "height": torch.tensor([prior.height_m], dtype=torch.float32),
+        "shape": torch.tensor(prior.shape, dtype=torch.float32),
+        "bone_lengths": torch.as_tensor(prior.bone_lengths, dtype=torch.float32),
+        "exemplars": torch.as_tensor(prior.exemplars, dtype=torch.float32),
+    }
+
+
+class WindowDataset(torch.utils.data.Dataset):
+    """T-frame windows of a split on disk, with their identity's priors.
+
+    Items: keypoints (T, 56, 3), camera_poses (T, 2, 4, 4), detections (T, 2, 56, 3),
+    visible (T, 2, 56), height (1,), shape (6,), bone_lengths (52,), exemplars (10, 56, 3).
+    """
+
+    def __init__(self, root: str | Path, split: str, window: int, stride: int | None = None) -> None:
+        folder = Path(root) / split
+        if not folder.is_dir():
+            raise FileNotFoundError(f"{folder}: no such split; build it with `rewind synth dataset`")
+        self.shards = [
+            {key: np.load(shard / f"{key}.npy", mmap_mode="r") for key in FIELDS}
+            for shard in sorted(folder.glob("shard-[0-9]*"))
+            if not shard.name.endswith(".partial")
+        ]
+        priors = json.loads((folder / "identities.json").read_text())
+        self.priors = {int(s): prior_tensors(IdentityPrior.from_dict(p)) for s, p in priors.items()}
+        self.window = window
+        stride = stride or window
+        self.index = [
+            (k, n, start)
+            for k, shard in enumerate(self.shards)
+            for n in range(len(shard["keypoints"]))
+            for start in range(0, shard["keypoints"].shape[1] - window + 1, stride)
+        ]
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        k, n, start = self.index[i]
+        shard = self.shards[k]
+        window = slice(start, start + self.window)
+        item = {key: torch.as_tensor(np.array(shard[key][n, window])) for key in FIELDS[:4]}
+        return {**item, **self.priors[int(shard["identity_seed"][n])]}
+
+
+class OnTheFlyWindows(torch.utils.data.Dataset):
+    """The same items as `WindowDataset`, generated when asked: procedural motion of the
+    given identities, observed through the rig, no files. Item i is reproducible."""
+
+    def __init__(self, identity_seeds: list[int], window: int, length: int, config: BenchmarkConfig) -> None:
+        self.identity_seeds = identity_seeds
+        self.window = window
+        self.length = length
+        self.config = config
+        self._maker: ClipMaker | None = None
+
+    def __len__(self) -> int:
+        return self.length
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        if self._maker is None:  # built in each worker process
+            self._maker = ClipMaker(dataclasses.replace(self.config, bvh_fraction=0.0, render=False))
+        seed = self.identity_seeds[i % len(self.identity_seeds)]
+        clip = self._maker.make(seed, 10_000 + i, self.window, ("procedural",))
+        item = {key: torch.as_tensor(np.asarray(clip[key])) for key in FIELDS[:4]}
+        return {**item, **prior_tensors(self._maker.prior(seed))}
