@@ -21,10 +21,11 @@ class RigConfig:
     height: int = 256
     fov_deg: float = 190.0
     baseline_m: float = 0.11
-    # the device centre relative to the head joint, in the head's rest axes (+Y is back)
-    forward_m: float = 0.12
-    up_m: float = 0.09
-    pitch_down_deg: float = 70.0  # optical axes below the horizontal
+    # the device centre relative to the head joint (the skull base), in the head's rest
+    # axes: about 8 cm in front of the forehead, so the wearer's face fills little of the view
+    forward_m: float = 0.22
+    up_m: float = 0.06
+    pitch_down_deg: float = 65.0  # optical axes below the horizontal
 
 
 def default_rig(config: RigConfig = RigConfig()) -> StereoRig:

@@ -79,10 +79,10 @@ def simulate(
 
     images, occluded = None, None
     if render:
-        from synth.render import Appearance, Scene, render_sequence
+        from synth.render import Appearance, BodySurface, Scene, render_sequence
 
         images, occluded = render_sequence(
-            rig, true_poses, np.concatenate(vertices), body.faces.numpy(), keypoints,
+            rig, true_poses, np.concatenate(vertices), BodySurface.from_anny(body), keypoints,
             Appearance.random(int(stream(identity.seed, "appearance").integers(2**31))),
             Scene.random(int(rng.integers(2**31))),
         )
