@@ -18,11 +18,13 @@ def standing(anny_body):
     return out.keypoints.double().numpy(), out.head_pose.double().numpy()
 
 
-def test_the_rig_sees_the_whole_standing_body(standing):
+def test_the_rig_sees_the_whole_standing_body_but_the_head_behind_it(standing):
     keypoints, head = standing
     rig = default_rig()
     uv, valid = rig.project_world(keypoints, rig.camera_poses(device_poses(head)))
-    assert valid.all()
+    head_index = skeleton.INDEX["head"]
+    assert valid[..., :head_index].all() and valid[..., head_index + 1 :].all()
+    assert not valid[..., head_index].any(), "the skull base lies behind the forward-mounted cameras"
 
 
 def test_the_cameras_sit_in_front_of_the_forehead_looking_down(standing):
