@@ -44,6 +44,25 @@ def add_parser(sub) -> None:
     clip.add_argument("--json", action="store_true", help="print a JSON summary")
     clip.set_defaults(run=run_clip)
 
+    photos = commands.add_parser(
+        "photos",
+        help="10 enrolment photos of an identity, with ground truth",
+        description=(
+            "Photograph an identity's 10 exemplar poses (full body, varied distance, angle and focal "
+            "length) as JPEGs, with gt.json: the identity prior (height, shape, bone lengths, the 10 "
+            "true poses in canonical form) and per-photo cameras, 2D and 3D keypoints."
+        ),
+        epilog="Example: rewind synth photos --out photos/me --identity-seed 3 --sidecars --noise-px 3",
+    )
+    photos.add_argument("--out", required=True, metavar="DIR", help="folder to write (created)")
+    photos.add_argument("--identity-seed", type=int, default=0, metavar="N", help="which identity (default 0)")
+    photos.add_argument("--sidecars", action="store_true",
+                        help="also write NAME.keypoints.json and NAME.depth.npy beside each photo (what enroll reads)")
+    photos.add_argument("--noise-px", type=float, default=0.0, metavar="P",
+                        help="Gaussian pixel noise of the sidecar keypoints (default 0)")
+    photos.add_argument("--json", action="store_true", help="print a JSON summary")
+    photos.set_defaults(run=run_photos)
+
     dataset = commands.add_parser(
         "dataset",
         help="the sharded benchmark: train/val/test splits by identity",
@@ -135,4 +154,25 @@ def run_dataset(args: argparse.Namespace) -> int:
     else:
         for name, split in summary["splits"].items():
             print(f"{name}: {split['clips']} clips of {split['frames_per_clip']} frames in {split['shards']} shards")
+    return 0
+
+
+def run_photos(args: argparse.Namespace) -> int:
+    from body.models.anny_model import AnnyBody
+    from synth.identity import SyntheticIdentity
+    from synth.photos import write_photos
+
+    if args.noise_px < 0:
+        raise CommandError(f"--noise-px {args.noise_px}: must be >= 0")
+    if args.noise_px and not args.sidecars:
+        raise CommandError("--noise-px applies to --sidecars")
+    body = AnnyBody()
+    identity = SyntheticIdentity.from_seed(args.identity_seed, body)
+    out = write_photos(body, identity, args.out, sidecars=args.sidecars, noise_px=args.noise_px)
+    summary = {"out": str(out), "photos": len(list(out.glob("photo-*.jpg"))), "identity_seed": args.identity_seed,
+               "height_m": round(identity.height_m, 4), "sidecars": args.sidecars}
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"wrote {summary['photos']} photos of identity {args.identity_seed} ({summary['height_m']:.2f} m) to {out}")
     return 0
