@@ -2,9 +2,8 @@
 
 Visibility = inside the camera's field of view and not hidden by the body. Self-occlusion
 comes from the rendered depth map when a clip is rendered (`synth.visibility`), or, for
-keypoint-level data made on the fly, from a capsule model of the body: a keypoint is
-hidden when the ray from the camera to it passes through a limb or torso capsule that
-does not contain the keypoint itself.
+keypoint-level data made on the fly, from the same depth test run against a capsule
+model of the body (head, torso, limbs, hands, feet).
 
 The detector model (`DetectorNoise`) turns true 2D keypoints into what a heatmap
 network reports: pixel noise that grows towards the image-circle edge (where fisheye
@@ -17,65 +16,105 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
+import numba
 import numpy as np
 
 from body import skeleton
 from body.cameras import StereoRig
 
 _I = skeleton.INDEX
-# Occluder capsules (from, to, radius as a fraction of standing height); the torso
-# runs from the neck to the hip midpoint (None = midpoint of the hips).
-CAPSULES: tuple[tuple[str, str | None, float], ...] = (
-    ("neck", None, 0.065),
-    ("left_shoulder", "left_elbow", 0.025),
-    ("right_shoulder", "right_elbow", 0.025),
-    ("left_elbow", "left_wrist", 0.02),
-    ("right_elbow", "right_wrist", 0.02),
-    ("left_hip", "left_knee", 0.035),
-    ("right_hip", "right_knee", 0.035),
-    ("left_knee", "left_ankle", 0.025),
-    ("right_knee", "right_ankle", 0.025),
+# Occluder capsules: (from, to, radius as a share of standing height). Points are
+# keypoint names or the derived points of `_landmarks` (torso axis, head centre).
+CAPSULES: tuple[tuple[str, str, float], ...] = (
+    ("head_centre", "head_centre", 0.055),
+    ("neck", "head", 0.03),
+    ("shoulders", "mid_spine", 0.075),
+    ("mid_spine", "hips", 0.07),
+    *(
+        (f"{s}_{a}", f"{s}_{b}", r)
+        for s in ("left", "right")
+        for a, b, r in (
+            ("shoulder", "elbow", 0.025),
+            ("elbow", "wrist", 0.02),
+            ("wrist", "middle_mcp", 0.02),
+            ("hip", "knee", 0.04),
+            ("knee", "ankle", 0.028),
+            ("ankle", "toe", 0.02),
+        )
+    ),
 )
-# A ray may graze capsules this close to its keypoint (m): the keypoint's own limb.
-_OWN_LIMB_M = 0.06
+# Samples along each camera-to-keypoint ray at which the capsules are tested.
+_RAY_SAMPLES = 10
 
 
-def capsule_occlusion(camera_centres: np.ndarray, keypoints: np.ndarray, height_m: float) -> np.ndarray:
-    """Keypoints hidden by the body's capsules.
+def _landmarks(keypoints: np.ndarray) -> dict[str, np.ndarray]:
+    """(T, 56, 3) -> name -> (T, 3): the keypoints and the derived capsule ends."""
+    points = {name: keypoints[:, i] for name, i in _I.items()}
+    shoulders = 0.5 * (points["left_shoulder"] + points["right_shoulder"])
+    hips = 0.5 * (points["left_hip"] + points["right_hip"])
+    points.update(shoulders=shoulders, hips=hips, mid_spine=0.5 * (shoulders + hips),
+                  head_centre=points["head"] + 0.6 * (points["head"] - points["neck"]))
+    return points
+
+
+def capsule_occlusion(camera_centres: np.ndarray, keypoints: np.ndarray, height_m: float,
+                      tolerance_m: np.ndarray | None = None) -> np.ndarray:
+    """Keypoints hidden by a capsule model of the body: the depth test of
+    `synth.visibility` with capsules for the mesh. A keypoint is hidden when its ray
+    enters a capsule more than its tolerance (how deep the joint lies under the skin,
+    `synth.visibility.KEYPOINT_TOLERANCE_M`) before reaching it.
 
     camera_centres: (T, V, 3) world positions of the cameras; keypoints: (T, 56, 3).
     Returns (T, V, 56) bool.
     """
-    hips = 0.5 * (keypoints[:, _I["left_hip"]] + keypoints[:, _I["right_hip"]])
-    a = np.stack([keypoints[:, _I[s]] for s, _, _ in CAPSULES], axis=1)  # (T, C, 3)
-    b = np.stack([hips if e is None else keypoints[:, _I[e]] for _, e, _ in CAPSULES], axis=1)
+    from synth.visibility import KEYPOINT_TOLERANCE_M
+
+    tolerance = KEYPOINT_TOLERANCE_M if tolerance_m is None else tolerance_m
+    points = _landmarks(keypoints)
+    a = np.stack([points[s] for s, _, _ in CAPSULES], axis=1)  # (T, C, 3)
+    b = np.stack([points[e] for _, e, _ in CAPSULES], axis=1)
     radius = np.array([r for _, _, r in CAPSULES]) * height_m
-    # rays from each camera to each keypoint, stopping short of the keypoint itself
-    p0 = camera_centres[:, :, None, None, :]  # (T, V, 1, 1, 3)
-    p1 = keypoints[:, None, :, None, :]  # (T, 1, 56, 1, 3)
-    dist_ray = _segment_distance(p0, p1, a[:, None, None], b[:, None, None])  # (T, V, 56, C)
-    dist_kp = _point_segment_distance(keypoints[:, :, None, :], a[:, None], b[:, None])  # (T, 56, C)
-    blocks = (dist_ray < radius) & (dist_kp[:, None] > radius + _OWN_LIMB_M)
-    return blocks.any(axis=-1)
+    hidden = np.zeros(camera_centres.shape[:2] + keypoints.shape[1:2], dtype=bool)
+    _capsule_kernel(np.ascontiguousarray(camera_centres, dtype=np.float64),
+                    np.ascontiguousarray(keypoints, dtype=np.float64), np.ascontiguousarray(a, dtype=np.float64),
+                    np.ascontiguousarray(b, dtype=np.float64), radius.astype(np.float64),
+                    np.asarray(tolerance, dtype=np.float64), _RAY_SAMPLES, hidden)
+    return hidden
 
 
-def _point_segment_distance(p, a, b):
-    ab = b - a
-    t = np.clip(np.sum((p - a) * ab, -1) / np.maximum(np.sum(ab * ab, -1), 1e-12), 0, 1)
-    return np.linalg.norm(p - (a + t[..., None] * ab), axis=-1)
-
-
-def _segment_distance(p0, p1, q0, q1):
-    """Distance between segments [p0, p1] and [q0, q1], broadcast over leading axes
-    (closest points by clamped parameters, Ericson's Real-Time Collision Detection)."""
-    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
-    a, e = np.sum(d1 * d1, -1), np.sum(d2 * d2, -1)
-    f, c, b = np.sum(d2 * r, -1), np.sum(d1 * r, -1), np.sum(d1 * d2, -1)
-    denom = np.maximum(a * e - b * b, 1e-12)
-    s = np.clip((b * f - c * e) / denom, 0, 1)
-    t = np.clip((b * s + f) / np.maximum(e, 1e-12), 0, 1)
-    s = np.clip((b * t - c) / np.maximum(a, 1e-12), 0, 1)
-    return np.linalg.norm((p0 + s[..., None] * d1) - (q0 + t[..., None] * d2), axis=-1)
+@numba.njit(cache=True, nogil=True)
+def _capsule_kernel(cameras, keypoints, a, b, radius, tolerance, samples, hidden):
+    """hidden[t, v, k]: a sample on the ray from camera (t, v) to keypoint (t, k), up to
+    tolerance[k] short of it, lies inside a capsule (a, b, radius) of frame t.
+    Scalar arithmetic throughout: small temporary arrays would dominate the cost."""
+    frames, views = cameras.shape[0], cameras.shape[1]
+    count, capsules = keypoints.shape[1], a.shape[1]
+    for t in range(frames):
+        for v in range(views):
+            cx, cy, cz = cameras[t, v, 0], cameras[t, v, 1], cameras[t, v, 2]
+            for k in range(count):
+                rx, ry, rz = keypoints[t, k, 0] - cx, keypoints[t, k, 1] - cy, keypoints[t, k, 2] - cz
+                length = np.sqrt(rx * rx + ry * ry + rz * rz)
+                reach = max(0.0, 1.0 - tolerance[k] / max(length, 1e-9))
+                found = False
+                for j in range(capsules):
+                    ax, ay, az = a[t, j, 0], a[t, j, 1], a[t, j, 2]
+                    bx, by, bz = b[t, j, 0] - ax, b[t, j, 1] - ay, b[t, j, 2] - az
+                    denom = bx * bx + by * by + bz * bz
+                    r2 = radius[j] * radius[j]
+                    for s in range(samples):
+                        f = reach * s / (samples - 1)
+                        px, py, pz = cx + f * rx - ax, cy + f * ry - ay, cz + f * rz - az
+                        u = 0.0
+                        if denom > 1e-12:
+                            u = min(1.0, max(0.0, (px * bx + py * by + pz * bz) / denom))
+                        dx, dy, dz = px - u * bx, py - u * by, pz - u * bz
+                        if dx * dx + dy * dy + dz * dz < r2:
+                            found = True
+                            break
+                    if found:
+                        break
+                hidden[t, v, k] = found
 
 
 @dataclass(frozen=True)

@@ -44,7 +44,7 @@ def test_a_keypoint_behind_the_torso_is_hidden_though_in_view(standing):
     hidden[0, i["left_wrist"]] = keypoints[0, i["neck"]] + np.array([0.0, -0.25, -0.25])  # hand in front of the chest
     occluded = capsule_occlusion(camera[None, None], hidden, 1.84)[0, 0]
     assert occluded[i["left_wrist"]]
-    assert not occluded[i["right_wrist"]] and not occluded[i["head"]]
+    assert not occluded[i["head"]] and not occluded[i["left_shoulder"]] and not occluded[i["right_shoulder"]]
 
 
 def test_detections_drop_hidden_keypoints_more_often_and_lower_their_confidence(standing):
@@ -60,3 +60,16 @@ def test_detections_drop_hidden_keypoints_more_often_and_lower_their_confidence(
     assert conf[:, :, :8][conf[:, :, :8] > 0].mean() < conf[:, :, 8:][conf[:, :, 8:] > 0].mean() - 0.3
     err = np.linalg.norm(out["detections"][..., :2] - out["uv"], axis=-1)[conf > 0]
     assert 0.5 < np.median(err) < 10
+
+
+def test_the_capsule_model_agrees_with_the_rendered_depth_test_on_most_keypoints(anny_body):
+    from synth.identity import SyntheticIdentity
+    from synth.simulate import simulate
+
+    person = SyntheticIdentity.from_seed(4, anny_body)
+    clip = simulate(anny_body, person, person.natural_motion(anny_body, 1.0, 0), 0, render=True)
+    in_view, mesh_hidden = clip.observations["in_view"], clip.observations["occluded"]
+    capsule_hidden = capsule_occlusion(clip.true_camera_poses[..., :3, 3], clip.keypoints, person.height_m)
+    agreement = (capsule_hidden == mesh_hidden)[in_view].mean()
+    assert agreement > 0.75
+    assert 0.1 < mesh_hidden[in_view].mean() < 0.9, "the clip has both hidden and visible keypoints"

@@ -1,11 +1,16 @@
-"""Synthetic stereo rendering speed: shaded stereo frames per second, and the depth-only
-keypoint-visibility path, for the Anny body in a few random poses seen by the default
-head-mounted rig of the synthetic world (`synth.rig`: two 256x256 OCam fisheyes of 190
-degrees, following the head) in a seeded room.
+"""Speed of the synthetic world.
 
-Posing the body (the Anny forward pass, see benchmarks/body_forward.py) is not timed.
+Rendering: shaded stereo frames per second, and the depth-only keypoint-visibility path,
+for the Anny body in a few random poses seen by the default head-mounted rig
+(`synth.rig`: two 256x256 OCam fisheyes of 190 degrees, following the head) in a seeded
+room. Posing the body (see benchmarks/body_forward.py) is not timed there.
 
-    python -m benchmarks.render_speed [--frames 60] [--poses 6] [--out benchmarks/results/render_speed.json]
+Keypoint level: observation frames per second (projection into both views, capsule
+self-occlusion, detector noise) for a procedural clip, and the whole on-the-fly chain
+(motion, posing, observation); plus how often the capsule occlusion model agrees with
+the rendered depth test.
+
+    python -m benchmarks.synth_speed [--frames 60] [--poses 6] [--out benchmarks/results/synth_speed.json]
 """
 
 from __future__ import annotations
@@ -25,11 +30,14 @@ import roma
 import torch
 
 from body.models.anny_model import AnnyBody
+from synth.identity import SyntheticIdentity
+from synth.observations import DetectorNoise, capsule_occlusion, observe
 from synth.render import Appearance, BodySurface, Scene, render_stereo
 from synth.rig import RigConfig, default_rig, device_poses
 from synth.visibility import stereo_keypoint_visibility
 
 GOAL_STEREO_FPS = 10.0
+GOAL_OBSERVATION_FPS = 2000.0
 VISIBILITY_SCALE = 0.5
 # Bones that get a random rotation (rotation vector, normal with this std, radians).
 POSED_BONES = ("upperarm01", "lowerarm01", "upperleg01", "lowerleg01", "spine02", "neck01")
@@ -60,11 +68,40 @@ def summary(times: list[float]) -> dict[str, float]:
             "min_ms": round(min(times), 3), "stereo_frames_per_s": round(1000.0 / median, 2)}
 
 
+def keypoint_level(model: AnnyBody, rig, config: RigConfig, seconds: float = 20.0) -> dict[str, float]:
+    """Observation frames per second, alone and with motion and posing."""
+    identity = SyntheticIdentity.from_seed(0, model)
+    start = time.perf_counter()
+    motion = identity.natural_motion(model, seconds, 0)
+    with torch.no_grad():
+        out = model(identity.shape_tensor(), torch.as_tensor(motion.rotations, dtype=torch.float32),
+                    torch.as_tensor(motion.translation, dtype=torch.float32), with_vertices=False)
+    keypoints, heads = out.keypoints.double().numpy(), out.head_pose.double().numpy()
+    poses = rig.camera_poses(device_poses(heads, config))
+    chain = time.perf_counter() - start
+    times = []
+    for k in range(5):
+        t = time.perf_counter()
+        observe(rig, poses, keypoints, identity.height_m, DetectorNoise(), np.random.default_rng(k))
+        times.append(time.perf_counter() - t)
+    frames = len(keypoints)
+    return {"frames": frames, "observation_frames_per_s": round(frames / statistics.median(times), 1),
+            "on_the_fly_frames_per_s": round(frames / (chain + statistics.median(times)), 1)}
+
+
+def capsule_agreement(rig, poses, keypoints, vertices, faces, height_m: float) -> float:
+    """Share of in-view keypoints where the capsule model and the depth test agree."""
+    in_view = rig.project_world(keypoints, poses)[1]
+    mesh_visible = stereo_keypoint_visibility(rig, poses, keypoints, vertices, faces, VISIBILITY_SCALE)
+    capsule_hidden = capsule_occlusion(poses[..., :3, 3], keypoints, height_m)
+    return float(((~capsule_hidden) == mesh_visible)[in_view].mean())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--frames", type=int, default=60)
     parser.add_argument("--poses", type=int, default=6)
-    parser.add_argument("--out", default="benchmarks/results/render_speed.json")
+    parser.add_argument("--out", default="benchmarks/results/synth_speed.json")
     args = parser.parse_args()
 
     model = AnnyBody()
@@ -96,17 +133,25 @@ def main() -> None:
         print(f"{key:18s} median {r['median_ms']:7.2f} ms   p90 {r['p90_ms']:7.2f} ms   "
               f"{r['stereo_frames_per_s']:6.1f} stereo frames/s")
     print(f"visible keypoints per view: {visible.mean():.2f}")
+    observation = keypoint_level(model, rig, config)
+    observation["capsule_vs_depth_test_agreement"] = round(
+        capsule_agreement(rig, poses, keypoints, vertices, surface.faces, float(model.standing_height(model.default_shape()))), 3)
+    print(f"observation {observation['observation_frames_per_s']:.0f} frames/s, on the fly (motion + posing + "
+          f"observation) {observation['on_the_fly_frames_per_s']:.0f} frames/s, capsule occlusion agrees with the "
+          f"depth test on {100 * observation['capsule_vs_depth_test_agreement']:.0f}% of in-view keypoints")
 
     report = {
-        "benchmark": "synth_render_speed",
-        "command": f"python -m benchmarks.render_speed --frames {args.frames} --poses {args.poses}",
+        "benchmark": "synth_speed",
+        "command": f"python -m benchmarks.synth_speed --frames {args.frames} --poses {args.poses}",
         "frames": args.frames,
         "poses": args.poses,
         "rig": {"camera": "ocam", **asdict(config)},
         "mesh": {"body_triangles": len(surface.faces), "room_triangles": [len(s.faces) for _, s in looks]},
         "visibility_depth_scale": VISIBILITY_SCALE,
         "goal_stereo_frames_per_s": GOAL_STEREO_FPS,
+        "goal_observation_frames_per_s": GOAL_OBSERVATION_FPS,
         "results": results,
+        "keypoint_level": observation,
         "visible_keypoint_fraction": round(float(visible.mean()), 3),
         "machine": {
             "cpu_count": os.cpu_count(),
