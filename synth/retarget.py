@@ -206,10 +206,10 @@ def bvh_motion(
     mapping = load_mapping(mapping_path) if mapping_path else None
     joint_map = map_skeleton(bvh.names, bvh.parents, mapping)
     motion = retarget(body, identity.shape_tensor(), bvh, joint_map)
-    if seconds is not None:
-        motion = motion.window(0, int(round(seconds * motion.fps)))
     rng = stream(identity.seed, "motion", clip_seed)
     performed = identity.perform(body, motion, rng, plant=False)
+    if seconds is not None:  # after the style's retiming, which changes the length
+        performed = performed.window(0, int(round(seconds * performed.fps)))
     if hand_bvh_path is not None:
         from synth.hands import hand_side, splice_hand
 

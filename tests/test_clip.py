@@ -72,3 +72,35 @@ def test_a_clip_without_images_or_keypoints_is_rejected(clip_dir, tmp_path):
     (broken / "keypoints2d.json").unlink()
     with pytest.raises(ClipError, match="no images .* and no keypoints2d.json"):
         load_clip(broken)
+
+
+def test_a_rendered_clip_decodes_to_one_stereo_pair_per_pose(anny_body, tmp_path):
+    out = tmp_path / "rendered"
+    assert rewind_main(["synth", "clip", "--out", str(out), "--seconds", "0.5", "--identity-seed", "2"]) == 0
+    clip = load_clip(out)
+    frames = {view: list(clip.frames(view)) for view in ("left", "right")}
+    assert len(frames["left"]) == len(frames["right"]) == len(clip) == 15
+    image = frames["left"][7]
+    assert image.shape == (256, 256, 3)
+    assert (image[0, 0] < 10).all() and image[128].std() > 5, "black outside the image circle, a scene inside"
+
+
+def test_a_bvh_clip_is_retargeted_onto_the_identity(anny_body, tmp_path):
+    from bvh_fixtures import humanoid, write_bvh
+    from test_joint_map import SCHEMES
+
+    bvh = write_bvh(tmp_path / "pose.bvh", humanoid(SCHEMES["mixamo"], scale=100.0), n_frames=30)
+    out = tmp_path / "bvh_clip"
+    assert rewind_main(["synth", "clip", "--out", str(out), "--bvh", str(bvh), "--seconds", "1", "--no-render"]) == 0
+    assert len(load_clip(out)) == 30
+
+
+def test_an_unmappable_bvh_is_a_clear_error(anny_body, tmp_path, capsys):
+    from bvh_fixtures import humanoid, write_bvh
+
+    names = {"hips": "Pelvis_jnt", "spine": "Torso_jnt", "head": "Skull_jnt", "neck": "Neck_jnt"}
+    bvh = write_bvh(tmp_path / "odd.bvh", humanoid(names, scale=100.0), n_frames=5)
+    assert rewind_main(["synth", "clip", "--out", str(tmp_path / "x"), "--bvh", str(bvh), "--no-render"]) == 2
+    err = capsys.readouterr().err
+    assert "left_thigh" in err and "--mapping" in err
+    assert not (tmp_path / "x").exists(), "nothing written"

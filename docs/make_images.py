@@ -1,0 +1,37 @@
+"""Regenerate the README's pictures from the synthetic world.
+
+    python docs/make_images.py
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from cli.main import main as rewind
+
+HERE = Path(__file__).resolve().parent / "images"
+
+
+def main() -> None:
+    HERE.mkdir(exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        clip, photos = Path(tmp) / "clip", Path(tmp) / "photos"
+        rewind(["synth", "clip", "--out", str(clip), "--seconds", "1", "--identity-seed", "4"])
+        rewind(["synth", "photos", "--out", str(photos), "--identity-seed", "4"])
+        from synth.clip import load_clip
+
+        loaded = load_clip(clip)
+        frame = 20
+        views = [list(loaded.frames(v))[frame] for v in ("left", "right")]
+        cv2.imwrite(str(HERE / "stereo_pair.jpg"), np.concatenate(views, axis=1), [cv2.IMWRITE_JPEG_QUALITY, 85])
+        photo = cv2.imread(str(photos / "photo-03.jpg"))
+        cv2.imwrite(str(HERE / "enrolment_photo.jpg"), cv2.resize(photo, (240, 320)), [cv2.IMWRITE_JPEG_QUALITY, 85])
+    print(f"wrote {HERE}/stereo_pair.jpg and enrolment_photo.jpg")
+
+
+if __name__ == "__main__":
+    main()
