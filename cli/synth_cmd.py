@@ -39,6 +39,8 @@ def add_parser(sub) -> None:
     clip.add_argument("--bvh", metavar="FILE", help="body motion from a .bvh / .bvh.gz file instead of the procedural source")
     clip.add_argument("--mapping", metavar="JSON", help="joint-name mapping for a BVH skeleton the toolkit does not recognise")
     clip.add_argument("--hand-bvh", metavar="FILE", help="finger motion from a hand-only BVH (ManipNet layout)")
+    clip.add_argument("--rig", metavar="JSON",
+                      help="cameras from a rewind.rig/1 file or an OCamCalib calibration (default: the built-in rig)")
     clip.add_argument("--no-render", action="store_true", help="skip the images: keypoint-level clip only")
     clip.add_argument("--no-pose-noise", action="store_true", help="report the true camera poses (no SLAM-like noise)")
     clip.add_argument("--json", action="store_true", help="print a JSON summary")
@@ -99,11 +101,14 @@ def run_clip(args: argparse.Namespace) -> int:
         motion = bvh_motion(body, identity, args.seconds, args.clip_seed, args.bvh, args.mapping, args.hand_bvh)
     else:
         motion = identity.natural_motion(body, args.seconds, args.clip_seed)
+    from synth.rig import default_rig, rig_from_file
+
     config = SimulationConfig(pose_noise=None) if args.no_pose_noise else SimulationConfig()
-    clip = simulate(body, identity, motion, args.clip_seed, config, render=not args.no_render)
+    rig = rig_from_file(args.rig) if args.rig else default_rig(config.rig)
+    clip = simulate(body, identity, motion, args.clip_seed, config, rig=rig, render=not args.no_render)
     out = write_clip(
         args.out,
-        rig=_rig(config),
+        rig=rig,
         camera_poses=clip.camera_poses,
         fps=clip.fps,
         keypoints2d=clip.observations["detections"],
@@ -129,10 +134,25 @@ def run_clip(args: argparse.Namespace) -> int:
     return 0
 
 
-def _rig(config):
-    from synth.rig import default_rig
+def run_photos(args: argparse.Namespace) -> int:
+    from body.models.anny_model import AnnyBody
+    from synth.identity import SyntheticIdentity
+    from synth.photos import write_photos
 
-    return default_rig(config.rig)
+    if args.noise_px < 0:
+        raise CommandError(f"--noise-px {args.noise_px}: must be >= 0")
+    if args.noise_px and not args.sidecars:
+        raise CommandError("--noise-px applies to --sidecars")
+    body = AnnyBody()
+    identity = SyntheticIdentity.from_seed(args.identity_seed, body)
+    out = write_photos(body, identity, args.out, sidecars=args.sidecars, noise_px=args.noise_px)
+    summary = {"out": str(out), "photos": len(list(out.glob("photo-*.jpg"))), "identity_seed": args.identity_seed,
+               "height_m": round(identity.height_m, 4), "sidecars": args.sidecars}
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"wrote {summary['photos']} photos of identity {args.identity_seed} ({summary['height_m']:.2f} m) to {out}")
+    return 0
 
 
 def run_dataset(args: argparse.Namespace) -> int:
@@ -154,25 +174,4 @@ def run_dataset(args: argparse.Namespace) -> int:
     else:
         for name, split in summary["splits"].items():
             print(f"{name}: {split['clips']} clips of {split['frames_per_clip']} frames in {split['shards']} shards")
-    return 0
-
-
-def run_photos(args: argparse.Namespace) -> int:
-    from body.models.anny_model import AnnyBody
-    from synth.identity import SyntheticIdentity
-    from synth.photos import write_photos
-
-    if args.noise_px < 0:
-        raise CommandError(f"--noise-px {args.noise_px}: must be >= 0")
-    if args.noise_px and not args.sidecars:
-        raise CommandError("--noise-px applies to --sidecars")
-    body = AnnyBody()
-    identity = SyntheticIdentity.from_seed(args.identity_seed, body)
-    out = write_photos(body, identity, args.out, sidecars=args.sidecars, noise_px=args.noise_px)
-    summary = {"out": str(out), "photos": len(list(out.glob("photo-*.jpg"))), "identity_seed": args.identity_seed,
-               "height_m": round(identity.height_m, 4), "sidecars": args.sidecars}
-    if args.json:
-        print_json(summary)
-    else:
-        print(f"wrote {summary['photos']} photos of identity {args.identity_seed} ({summary['height_m']:.2f} m) to {out}")
     return 0

@@ -7,12 +7,14 @@ device follows the head; the poses a tracker sees may carry SLAM-like noise.
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from body.cameras import OCamCamera, StereoRig, load_rig
+from body.cameras import OCamCamera, StereoRig, load_ocam_json, load_rig
 
 
 @dataclass(frozen=True)
@@ -33,14 +35,14 @@ def default_rig(config: RigConfig = RigConfig()) -> StereoRig:
     return StereoRig.symmetric(camera, camera, config.baseline_m)
 
 
-def rig_from_calibration(path: str, baseline_m: float = RigConfig.baseline_m) -> StereoRig:
-    """A rig from a `rewind.rig/1` file, or two copies of an OCamCalib calibration."""
-    from body.cameras import load_ocam_json
-    import json
-    from pathlib import Path
-
-    data = json.loads(Path(path).read_text())
-    if data.get("format", "").startswith("rewind.rig/"):
+def rig_from_file(path: str | Path, baseline_m: float = RigConfig.baseline_m) -> StereoRig:
+    """A rig from a `rewind.rig/1` file, or a pair of cameras `baseline_m` apart from one
+    OCamCalib calibration (the UnrealEgo / EgoWholeMocap layout)."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise ValueError(f"{path}: cannot read a rig or calibration ({e})") from None
+    if isinstance(data, dict) and str(data.get("format", "")).startswith("rewind.rig/"):
         return load_rig(path)
     camera = load_ocam_json(path)
     return StereoRig.symmetric(camera, camera, baseline_m)

@@ -104,3 +104,18 @@ def test_an_unmappable_bvh_is_a_clear_error(anny_body, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "left_thigh" in err and "--mapping" in err
     assert not (tmp_path / "x").exists(), "nothing written"
+
+
+@pytest.mark.realdata
+def test_a_clip_can_use_a_real_fisheye_calibration(anny_body, tmp_path):
+    from conftest import shared_data_dir
+
+    calibration = shared_data_dir() / "cameras/egowholemocap/fisheye.calibration.json"
+    if not calibration.is_file():
+        pytest.skip(f"real calibration absent: {calibration}")
+    out = tmp_path / "real_rig"
+    assert rewind_main(["synth", "clip", "--out", str(out), "--seconds", "0.5", "--rig", str(calibration), "--no-render"]) == 0
+    clip = load_clip(out)
+    assert clip.rig.left.width == 1280 and clip.rig.baseline == pytest.approx(0.11)
+    seen = clip.keypoints2d[..., 2] > 0
+    assert seen.mean() > 0.3 and (clip.keypoints2d[..., 0][seen] < 1280).all()
