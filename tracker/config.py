@@ -1,0 +1,101 @@
+"""Frozen configurations of the REWIND networks and their training, saved inside every
+checkpoint so that a model is rebuilt from its file alone."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+PARTS = ("body", "hand", "joint")
+PRIORS = ("none", "height", "shape", "bones", "exemplar")
+
+
+@dataclass(frozen=True)
+class DenoiserConfig:
+    """One denoising network: the body model (16 body keypoints), the hand model (the 40
+    finger keypoints, relative to their wrists, conditioned on the upper body) or the
+    joint body-hand ablation (all 56)."""
+
+    part: str = "body"
+    dim: int = 256  # feature width of the frame encoder and the temporal model
+    graph_blocks: int = 1  # Graph Transformer blocks of the frame encoder
+    graph_heads: int = 2
+    temporal_layers: int = 1
+    temporal_heads: int = 2
+    window: int = 8  # ws: each frame attends to itself and its ws past frames
+    prior: str = "none"  # identity conditioning through AdaIN
+    prior_dropout: float = 0.0  # share of training windows whose prior is withheld
+    diffusion: bool = True  # False: the "No Diffusion" ablation (plain regression)
+    dropout: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.part not in PARTS:
+            raise ValueError(f"part must be one of {PARTS}, got {self.part!r}")
+        if self.prior not in PRIORS:
+            raise ValueError(f"prior must be one of {PRIORS}, got {self.prior!r}")
+        if self.dim % self.graph_heads or self.dim % self.temporal_heads or (self.dim // self.temporal_heads) % 2:
+            raise ValueError("dim must divide into the heads, with an even width per temporal head (RoPE)")
+
+    @classmethod
+    def teacher(cls, **overrides) -> DenoiserConfig:
+        """The paper's teacher: 3 Graph Transformer blocks and 3 temporal layers, dim 512, 4 heads, ws 20."""
+        return cls(**{**dict(dim=512, graph_blocks=3, graph_heads=4, temporal_layers=3, temporal_heads=4, window=20),
+                      **overrides})
+
+    @classmethod
+    def student(cls, **overrides) -> DenoiserConfig:
+        """The paper's student: 1 block, 1 temporal layer, dim 256, 2 heads, ws 8."""
+        return cls(**{**dict(dim=256, graph_blocks=1, graph_heads=2, temporal_layers=1, temporal_heads=2, window=8),
+                      **overrides})
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> DenoiserConfig:
+        known = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in data.items() if k in known})
+
+
+@dataclass(frozen=True)
+class DiffusionConfig:
+    steps: int = 1000  # K
+    beta_start: float = 1e-4
+    beta_end: float = 0.02
+    sample_steps: int = 10  # DDIM steps at inference (1 for a one-step student)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class LossWeights:
+    """L_simple + vel L_vel + foot L_foot + frame L_frame (+ distill L_distill); the velocity
+    and foot weights rise to their late values for the last `late_fraction` of training
+    (the paper: the last 10K of 2M steps)."""
+
+    vel: float = 300.0
+    foot: float = 100.0
+    frame: float = 1.0
+    distill: float = 1.0
+    late_vel: float = 4000.0
+    late_foot: float = 20000.0
+    late_fraction: float = 0.005
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    data: str = "data/synthetic"
+    window: int = 50  # T frames per training window (the paper's 50)
+    batch_size: int = 32
+    steps: int = 2000
+    learning_rate: float = 5e-5
+    seed: int = 0
+    validate_every: int = 250
+    checkpoint_every: int = 250
+    one_step: bool = False  # train at k = K only (a one-step model; with a teacher, distillation)
+    distill_small_k: int = 50  # k_small of the SDS loss
+    losses: LossWeights = field(default_factory=LossWeights)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)

@@ -1,0 +1,217 @@
+"""Training and distillation of the denoisers on the synthetic benchmark.
+
+`train` fits one model (body, hand or joint; any prior) with DDPM x0 prediction and the
+paper's losses, or a one-step model at k = K, distilled from a frozen teacher when one
+is given. Checkpoints are written every `checkpoint_every` steps and training resumes
+from the last one; validation metrics go to `metrics.jsonl` beside it. Under `torchrun`
+the model is wrapped in DistributedDataParallel, each process seeing its own share.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from body.cameras import StereoRig, load_rig
+from synth.dataset import WindowDataset, code_version
+from tracker import losses
+from tracker.checkpoint import command_line, load_checkpoint, save_checkpoint
+from tracker.config import DenoiserConfig, DiffusionConfig, TrainConfig
+from tracker.diffusion import NoiseSchedule
+from tracker.features import (
+    camera_features,
+    device_poses,
+    local_frames,
+    normalized_observations,
+    targets,
+    to_keypoints,
+    to_local,
+    upper_body,
+)
+from tracker.networks import Denoiser
+
+PRIOR_KEY = {"height": "height", "shape": "shape", "bones": "bone_lengths", "exemplar": "exemplars"}
+
+
+def batch_inputs(batch: dict[str, torch.Tensor], rig: StereoRig, config: DenoiserConfig) -> dict[str, Any]:
+    """A batch of windows (synth.dataset items) -> the network's inputs and targets."""
+    poses = batch["camera_poses"].float()
+    frames = local_frames(device_poses(poses, rig))
+    keypoints = batch["keypoints"].float()
+    return {
+        "observations": normalized_observations(batch["detections"].float(), rig),
+        "camera": camera_features(poses, frames),
+        "frames": frames,
+        "keypoints": keypoints,
+        "target": targets(config.part, keypoints, frames),
+        "upper": upper_body(keypoints, frames) if config.part == "hand" else None,
+        "prior": batch[PRIOR_KEY[config.prior]].float() if config.prior != "none" else None,
+    }
+
+
+def denoise(model, inputs, x_k, k, withheld=None):
+    return model(x_k, inputs["observations"], inputs["camera"], k, inputs["upper"], inputs["prior"], withheld)
+
+
+@torch.no_grad()
+def sample(model: Denoiser, inputs: dict[str, Any], schedule: NoiseSchedule, steps: int,
+           generator: torch.Generator | None = None) -> torch.Tensor:
+    """x0 (B, T, N, 3) by DDIM from pure noise in `steps` steps (offline, causal)."""
+    target = inputs["target"]
+    b = target.shape[0]
+    if not model.config.diffusion:
+        return denoise(model, inputs, torch.zeros_like(target), torch.zeros(b, dtype=torch.long))[0]
+    x = torch.randn(target.shape, generator=generator)
+    sequence = schedule.sample_steps(steps) + [0]
+    for k, k_next in zip(sequence[:-1], sequence[1:]):
+        x0 = denoise(model, inputs, x, torch.full((b,), k, dtype=torch.long))[0]
+        x = schedule.ddim_step(x, x0, k, k_next) if k_next > 0 else x0
+    return x
+
+
+def training_losses(model, inputs, schedule: NoiseSchedule, config: TrainConfig, step: int,
+                    teacher: Denoiser | None = None, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
+    """The weighted loss terms of one batch."""
+    target = inputs["target"]
+    b = target.shape[0]
+    net = model.module if hasattr(model, "module") else model
+    if not net.config.diffusion:
+        k = torch.zeros(b, dtype=torch.long)
+        x_k = torch.zeros_like(target)
+    else:
+        k = (torch.full((b,), schedule.steps, dtype=torch.long) if config.one_step
+             else torch.randint(1, schedule.steps + 1, (b,), generator=generator))
+        x_k = schedule.add_noise(target, k, torch.randn(target.shape, generator=generator))
+    withheld = None
+    if net.config.prior != "none" and net.config.prior_dropout > 0:
+        withheld = torch.rand(b, generator=generator) < net.config.prior_dropout
+    pred, frame_pred = denoise(model, inputs, x_k, k, withheld)
+    w = config.losses
+    late = step >= config.steps * (1 - w.late_fraction)
+    terms = {
+        "simple": losses.simple(pred, target),
+        "vel": (w.late_vel if late else w.vel) * losses.velocity(pred, target),
+        "foot": (w.late_foot if late else w.foot) * losses.foot(net.config.part, pred, inputs["keypoints"], inputs["frames"]),
+        "frame": w.frame * losses.simple(frame_pred, target),
+    }
+    if teacher is not None:
+        k_small = torch.full((b,), config.distill_small_k, dtype=torch.long)
+        noisy = schedule.add_noise(pred.detach(), k_small, torch.randn(target.shape, generator=generator))
+        with torch.no_grad():
+            teacher_out = denoise(teacher, inputs, noisy, k_small, withheld)[0]
+        terms["distill"] = w.distill * losses.distill(pred, teacher_out)
+    terms["total"] = sum(terms.values())
+    return terms
+
+
+def _distributed() -> tuple[int, int]:
+    if "WORLD_SIZE" in os.environ and int(os.environ["WORLD_SIZE"]) > 1:
+        if not torch.distributed.is_initialized():
+            torch.distributed.init_process_group("gloo" if not torch.cuda.is_available() else "nccl")
+        return torch.distributed.get_rank(), torch.distributed.get_world_size()
+    return 0, 1
+
+
+@torch.no_grad()
+def validate(model: Denoiser, loader, rig: StereoRig, schedule: NoiseSchedule, steps: int, seed: int) -> dict[str, float]:
+    """MPJPE (mm) of the model's samples on the validation windows: body keypoints for the
+    body and joint models, wrist-relative fingers for the hand model."""
+    from tracker.metrics import mpjpe_body, mpjpe_hand
+
+    generator = torch.Generator().manual_seed(seed)
+    errors = []
+    for batch in loader:
+        inputs = batch_inputs(batch, rig, model.config)
+        x0 = sample(model, inputs, schedule, steps, generator)
+        gt = inputs["keypoints"]
+        # the hand model's fingers hang from the true wrists here
+        body_local = to_local(gt[..., :16, :], inputs["frames"]) if model.config.part == "hand" else None
+        pred = to_keypoints(model.config.part, x0, inputs["frames"], body_local)
+        errors.append(mpjpe_hand(pred, gt) if model.config.part == "hand" else mpjpe_body(pred, gt))
+    return {"val_mpjpe_mm": float(sum(errors) / max(1, len(errors)))}
+
+
+def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, teacher_path: str | None = None,
+          diffusion: DiffusionConfig = DiffusionConfig(), progress: bool = True) -> Path:
+    """Train (or resume) into `out/model.pt`; returns the checkpoint path."""
+    from tqdm import tqdm
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    checkpoint = out / "model.pt"
+    rank, world = _distributed()
+    torch.manual_seed(config.seed + rank)
+    rig = load_rig(Path(config.data) / "rig.json")
+    train_set = WindowDataset(config.data, "train", config.window, stride=max(1, config.window // 2))
+    val_set = WindowDataset(config.data, "val", config.window) if (Path(config.data) / "val").is_dir() else None
+    sampler = torch.utils.data.DistributedSampler(train_set, world, rank, seed=config.seed) if world > 1 else None
+    loader = torch.utils.data.DataLoader(train_set, batch_size=config.batch_size, shuffle=sampler is None,
+                                         sampler=sampler, drop_last=len(train_set) > config.batch_size,
+                                         generator=torch.Generator().manual_seed(config.seed))
+    teacher, teacher_info = (load_checkpoint(teacher_path) if teacher_path else (None, None))
+    if teacher is not None:
+        teacher.requires_grad_(False)
+
+    model = Denoiser(model_config)
+    optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
+    step = 0
+    if checkpoint.exists():
+        resumed, payload = load_checkpoint(checkpoint)
+        if resumed.config != model_config:
+            raise ValueError(f"{checkpoint} holds another model ({resumed.config}); use a new --out")
+        model.load_state_dict(resumed.state_dict())
+        optimiser.load_state_dict(payload["optimiser"])
+        step = payload["step"]
+        torch.set_rng_state(payload["rng"])
+    wrapped = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
+    schedule = NoiseSchedule(diffusion)
+    sample_steps = 1 if config.one_step else diffusion.sample_steps
+    provenance = {
+        "command": command_line(),
+        "code_version": code_version(),
+        "data": str(config.data),
+        "data_summary": json.loads((Path(config.data) / "dataset.json").read_text()).get("splits")
+        if (Path(config.data) / "dataset.json").exists() else None,
+        "teacher": teacher_path,
+        "teacher_code_version": teacher_info.get("code_version") if teacher_info else None,
+        "train_config": config.to_dict(),
+        "diffusion_config": diffusion.to_dict(),
+        "sample_steps": sample_steps,
+    }
+    bar = tqdm(total=config.steps, initial=step, desc=f"train {model_config.part}", disable=not progress or rank)
+    log = out / "metrics.jsonl"
+    epoch = 0
+    while step < config.steps:
+        if sampler is not None:
+            sampler.set_epoch(epoch)
+        for batch in loader:
+            if step >= config.steps:
+                break
+            model.train()
+            terms = training_losses(wrapped, batch_inputs(batch, rig, model_config), schedule, config, step, teacher)
+            optimiser.zero_grad()
+            terms["total"].backward()
+            optimiser.step()
+            step += 1
+            bar.update(1)
+            bar.set_postfix(loss=f"{float(terms['total'].detach()):.4f}")
+            if rank == 0 and (step % config.validate_every == 0 or step == config.steps):
+                record = {"step": step, "time": time.time(), **{k: float(v.detach()) for k, v in terms.items()}}
+                if val_set is not None:
+                    model.eval()
+                    val_loader = torch.utils.data.DataLoader(val_set, batch_size=config.batch_size)
+                    record.update(validate(model, val_loader, rig, schedule, sample_steps, config.seed))
+                with log.open("a") as f:
+                    f.write(json.dumps(record) + "\n")
+            if rank == 0 and (step % config.checkpoint_every == 0 or step == config.steps):
+                save_checkpoint(checkpoint, model, optimiser=optimiser.state_dict(), step=step,
+                                rng=torch.get_rng_state(), **provenance)
+        epoch += 1
+    bar.close()
+    return checkpoint
+
