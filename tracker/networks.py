@@ -246,9 +246,11 @@ class Denoiser(nn.Module):
     def identity_feature(self, prior, batch: int, withheld=None):
         return None if self.identity is None else self.identity(prior, batch, withheld)
 
-    def forward(self, x_k, observations, camera, k, upper=None, prior=None, withheld=None):
+    def forward(self, x_k, observations, camera, k, upper=None, prior=None, withheld=None, identity=None):
+        """`identity`, when given, is an already encoded prior (B, D) and replaces `prior`."""
         h, frame_estimate = self.frame_features(x_k, observations, camera, k, upper)
-        identity = self.identity_feature(prior, x_k.shape[0], withheld)
+        if identity is None:
+            identity = self.identity_feature(prior, x_k.shape[0], withheld)
         for layer in self.temporal:
             h = layer(h, identity)
         return self.head(self.norm(h)).view(*x_k.shape), frame_estimate

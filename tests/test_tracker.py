@@ -1,0 +1,181 @@
+"""The REWIND networks, diffusion and streaming inference (tiny configurations)."""
+
+import numpy as np
+import pytest
+import torch
+
+from body import skeleton
+from body.identity import IdentityPrior, canonicalize
+from synth.rig import default_rig
+from tracker.checkpoint import load_checkpoint, save_checkpoint
+from tracker.config import DenoiserConfig, DiffusionConfig
+from tracker.diffusion import NoiseSchedule
+from tracker.inference import Tracker
+from tracker.networks import Denoiser
+
+B, T = 2, 24
+
+
+def tiny(**overrides) -> Denoiser:
+    torch.manual_seed(0)
+    config = DenoiserConfig(**{**dict(dim=32, graph_heads=2, temporal_heads=2, temporal_layers=1, window=4), **overrides})
+    return Denoiser(config).eval()
+
+
+def inputs(model: Denoiser, seed: int = 0):
+    g = torch.Generator().manual_seed(seed)
+    upper = torch.randn(B, T, 8, 3, generator=g) if model.config.part == "hand" else None
+    return (torch.randn(B, T, model.count, 3, generator=g), torch.rand(B, T, 2, 56, 3, generator=g),
+            torch.randn(B, T, 22, generator=g), torch.full((B,), 700), upper)
+
+
+def _styled(model: Denoiser) -> Denoiser:
+    """AdaIN starts as a plain normalisation; give it weights as training would."""
+    torch.manual_seed(1)
+    for layer in model.temporal:
+        for norm in (layer.norm1, layer.norm2):
+            torch.nn.init.normal_(norm.style.weight, std=0.5)
+    return model
+
+
+def _prior(seed: int) -> IdentityPrior:
+    rng = np.random.default_rng(seed)
+    poses = rng.normal(scale=0.3, size=(10, 56, 3))
+    return IdentityPrior(1.5 + 0.1 * seed, "anny", tuple("abcdef"), tuple(rng.random(6)), np.full(52, 0.1 + 0.01 * seed),
+                         canonicalize(poses))
+
+
+@torch.no_grad()
+def test_the_output_at_a_frame_ignores_later_frames():
+    model = tiny(temporal_layers=2)
+    x, obs, cam, k, _ = inputs(model)
+    full = model(x, obs, cam, k)[0]
+    changed = obs.clone()
+    changed[:, 10:] = torch.rand_like(changed[:, 10:])
+    assert torch.allclose(model(x, changed, cam, k)[0][:, :10], full[:, :10], atol=1e-6)
+    assert not torch.allclose(model(x, changed, cam, k)[0][:, 10:], full[:, 10:])
+    cut = model(x[:, :10], obs[:, :10], cam[:, :10], k)[0]
+    assert torch.allclose(cut, full[:, :10], atol=1e-5)
+
+
+@torch.no_grad()
+def test_history_beyond_the_window_changes_nothing_in_a_one_layer_model():
+    model = tiny(window=4)
+    x, obs, cam, k, _ = inputs(model)
+    full = model(x, obs, cam, k)[0]
+    older = x.clone()
+    older[:, :15] = torch.randn_like(older[:, :15])  # more than 4 frames before frame 20
+    assert torch.allclose(model(older, obs, cam, k)[0][:, 20:], full[:, 20:], atol=1e-6)
+    assert not torch.allclose(model(older, obs, cam, k)[0][:, 15:19], full[:, 15:19])
+
+
+@torch.no_grad()
+def test_no_absolute_time_the_same_window_gives_the_same_output_anywhere():
+    model = tiny(window=4)
+    x, obs, cam, k, _ = inputs(model)
+    shifted = model(x[:, 7:], obs[:, 7:], cam[:, 7:], k)[0]
+    assert torch.allclose(shifted[:, 5:], model(x, obs, cam, k)[0][:, 12:], atol=1e-5)
+
+
+@torch.no_grad()
+def test_adain_changes_the_output_with_the_prior_and_only_then():
+    model = _styled(tiny(prior="exemplar"))
+    x, obs, cam, k, _ = inputs(model)
+    a, b = (torch.as_tensor(_prior(s).exemplars, dtype=torch.float32)[None].expand(B, -1, -1, -1) for s in (0, 1))
+    out_a, out_a2, out_b = (model(x, obs, cam, k, prior=p)[0] for p in (a, a.clone(), b))
+    assert torch.equal(out_a, out_a2)
+    assert (out_a - out_b).abs().max() > 1e-3
+    # the exemplar set is order-free
+    assert torch.allclose(model(x, obs, cam, k, prior=a.flip(1))[0], out_a, atol=1e-6)
+
+
+@pytest.mark.parametrize("kind", ["height", "shape", "bones"])
+@torch.no_grad()
+def test_every_comparison_prior_conditions_through_the_same_adain_path(kind):
+    model = _styled(tiny(prior=kind))
+    x, obs, cam, k, _ = inputs(model)
+    from tracker.inference import prior_input
+
+    a, b = (prior_input(kind, _prior(s)).expand(B, *prior_input(kind, _prior(s)).shape[1:]) for s in (0, 1))
+    assert (model(x, obs, cam, k, prior=a)[0] - model(x, obs, cam, k, prior=b)[0]).abs().max() > 1e-4
+
+
+def test_a_checkpoint_rebuilds_the_model_from_its_file_alone(tmp_path):
+    model = tiny(part="hand", prior="bones", prior_dropout=0.2)
+    save_checkpoint(tmp_path / "m.pt", model, step=3, command="test")
+    loaded, info = load_checkpoint(tmp_path / "m.pt")
+    assert loaded.config == model.config and info["step"] == 3
+    x, obs, cam, k, upper = inputs(model)
+    prior = torch.full((B, 52), 0.2)
+    with torch.no_grad():
+        assert torch.equal(loaded(x, obs, cam, k, upper, prior)[0], model(x, obs, cam, k, upper, prior)[0])
+
+
+def test_a_non_checkpoint_is_refused(tmp_path):
+    torch.save({"weights": 1}, tmp_path / "x.pt")
+    with pytest.raises(ValueError, match="not a REWIND checkpoint"):
+        load_checkpoint(tmp_path / "x.pt")
+
+
+def test_the_noise_schedule_runs_from_signal_to_noise():
+    schedule = NoiseSchedule(DiffusionConfig())
+    a = schedule.alpha_bar(torch.arange(0, 1001))
+    assert a[0] == 1 and (a[1:] < a[:-1]).all() and a[-1] < 1e-3
+    assert schedule.sample_steps(10) == [1000, 900, 800, 700, 600, 500, 400, 300, 200, 100]
+
+
+def test_ddim_with_the_true_clean_signal_lands_on_it():
+    schedule = NoiseSchedule()
+    x0, noise = torch.randn(3, 16, 3), torch.randn(3, 16, 3)
+    x = schedule.add_noise(x0, torch.full((3,), 1000), noise)
+    for k, k_next in zip([1000, 500, 100], [500, 100, 0]):
+        x = schedule.ddim_step(x, x0, k, k_next) if k_next else x0
+    assert torch.allclose(x, x0)
+    # an intermediate step keeps the same noise direction
+    mid = schedule.ddim_step(schedule.add_noise(x0, torch.full((3,), 800), noise), x0, 800, 400)
+    assert torch.allclose(mid, schedule.add_noise(x0, torch.full((3,), 400), noise), atol=1e-5)
+
+
+def test_streaming_gives_the_same_keypoints_as_offline():
+    rig = default_rig()
+    body, hand = tiny(part="body", temporal_layers=2, prior="exemplar"), tiny(part="hand")
+    _styled(body)
+    g = torch.Generator().manual_seed(3)
+    detections = torch.rand(30, 2, 56, 3, generator=g) * torch.tensor([256.0, 256.0, 1.0])
+    poses = torch.eye(4).repeat(30, 2, 1, 1)
+    poses[:, :, :3, 3] = torch.tensor([0.0, 0.0, 1.7]) + 0.01 * torch.randn(30, 1, 3, generator=g)
+    poses[:, 1, 0, 3] += 0.11
+    tracker = Tracker(body, hand, rig, body_steps=4, hand_steps=2, seed=5)
+    tracker.reset(_prior(0))
+    streamed = tracker.run(detections, poses)
+    tracker.reset(_prior(0))
+    offline = tracker.run_offline(detections, poses)
+    assert streamed.shape == (30, 56, 3)
+    assert (streamed - offline).abs().max() < 1e-4
+    tracker.reset(_prior(1))
+    assert (tracker.run(detections, poses) - streamed).abs().max() > 1e-4, "the profile matters"
+
+
+@pytest.mark.slow
+def test_a_tiny_training_run_lowers_the_loss(anny_body, tmp_path):
+    from synth.dataset import BenchmarkConfig, SplitConfig, build_dataset
+    from tracker.config import TrainConfig
+    from tracker.train import train
+
+    config = BenchmarkConfig(name="tiny", bvh_fraction=0.0, splits={
+        "train": SplitConfig(identities=2, first_identity_seed=0, clips_per_identity=1, clip_frames=40)})
+    data = build_dataset(tmp_path / "data", config, progress=False)
+    model = DenoiserConfig(part="body", dim=32, graph_heads=2, temporal_heads=2, window=4, prior="height")
+    run = TrainConfig(data=str(data), window=20, batch_size=4, steps=60, learning_rate=2e-3, validate_every=20,
+                      checkpoint_every=30)
+    checkpoint = train(tmp_path / "run", model, run, progress=False)
+    import json
+
+    log = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in log] == [20, 40, 60]
+    assert log[-1]["simple"] < log[0]["simple"]
+    loaded, info = load_checkpoint(checkpoint)
+    assert info["step"] == 60 and info["train_config"]["steps"] == 60 and "code_version" in info
+    # resuming a finished run is a no-op that keeps the weights
+    again = train(tmp_path / "run", model, run, progress=False)
+    assert torch.equal(load_checkpoint(again)[0].head.weight, loaded.head.weight)
