@@ -1,0 +1,186 @@
+"""`rewind train`, `rewind distill` and `rewind track`."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from cli.common import CommandError, print_json
+
+# Sizes that train on a laptop CPU; the paper's sizes stay available.
+SIZES = {
+    "teacher": dict(dim=128, graph_blocks=2, graph_heads=4, temporal_layers=2, temporal_heads=4, window=20),
+    "student": dict(dim=64, graph_blocks=1, graph_heads=2, temporal_layers=1, temporal_heads=2, window=8),
+    "paper-teacher": dict(dim=512, graph_blocks=3, graph_heads=4, temporal_layers=3, temporal_heads=4, window=20),
+    "paper-student": dict(dim=256, graph_blocks=1, graph_heads=2, temporal_layers=1, temporal_heads=2, window=8),
+}
+
+
+def _training_flags(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--data", default="data/synthetic", metavar="DIR", help="a dataset from `rewind synth dataset`")
+    p.add_argument("--out", required=True, metavar="RUN_DIR", help="run folder: model.pt, metrics.jsonl (resumes)")
+    p.add_argument("--steps", type=int, default=3000, help="optimiser steps (default 3000)")
+    p.add_argument("--batch-size", type=int, default=32)
+    p.add_argument("--window", type=int, default=50, help="frames per training window (default 50, as the paper)")
+    p.add_argument("--lr", type=float, default=5e-4, help="Adam learning rate (the paper's 5e-5 suits 2M steps)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--validate-every", type=int, default=250, metavar="N")
+
+
+def add_parser(sub) -> None:
+    train = sub.add_parser(
+        "train",
+        help="train a REWIND denoiser (body, hand or joint) on the synthetic benchmark",
+        description=(
+            "DDPM training with x0 prediction (K = 1000) and the paper's losses L_simple + 300 L_vel + "
+            "100 L_foot + L_frame, raised at the end. Checkpoints every few hundred steps and resumes "
+            "from them; validation MPJPE goes to metrics.jsonl. Multi-GPU: launch with torchrun."
+        ),
+        epilog="Example: rewind train --part body --size teacher --prior exemplar --prior-dropout 0.3 --out runs/body",
+    )
+    train.add_argument("--part", choices=("body", "hand", "joint"), default="body")
+    train.add_argument("--size", choices=tuple(SIZES), default="teacher")
+    train.add_argument("--prior", choices=("none", "height", "shape", "bones", "exemplar"), default="none")
+    train.add_argument("--prior-dropout", type=float, default=0.0, metavar="P",
+                       help="withhold the prior from this share of windows, so one model runs with or without it")
+    train.add_argument("--one-step", action="store_true", help="train at k = K only (one-step model without distillation)")
+    train.add_argument("--no-diffusion", action="store_true", help="plain regression (the No Diffusion ablation)")
+    train.add_argument("--per-frame", action="store_true", help="the per-frame regression baseline (no temporal context)")
+    _training_flags(train)
+    train.set_defaults(run=run_train)
+
+    distill = sub.add_parser(
+        "distill",
+        help="distill a teacher into a one-step student (SDS)",
+        description=(
+            "Train a one-step student at k = K with the teacher's losses plus the SDS distillation "
+            "loss: the student's output, re-noised to a small step, is denoised by the frozen teacher "
+            "under the same observations, and the student is pulled towards that."
+        ),
+        epilog="Example: rewind distill --teacher runs/body/model.pt --out runs/body-student",
+    )
+    distill.add_argument("--teacher", required=True, metavar="MODEL.pt")
+    distill.add_argument("--size", choices=tuple(SIZES), default="student")
+    _training_flags(distill)
+    distill.set_defaults(run=run_distill)
+
+    track = sub.add_parser(
+        "track",
+        help="track a clip: 56 world keypoints per frame",
+        description=(
+            "Read a clip directory (its 2D keypoints from keypoints2d.json) and write the tracked "
+            "whole-body keypoints as a keypoint sequence file. The REWIND models run causally, frame "
+            "by frame; --model triangulate is the per-frame stereo triangulation baseline."
+        ),
+        epilog="Example: rewind track demo/clip --out demo/result.json --profile demo/clip/gt.json --prior exemplar",
+    )
+    track.add_argument("clip", metavar="CLIP_DIR")
+    track.add_argument("--out", required=True, metavar="RESULT.json")
+    track.add_argument("--profile", metavar="PROFILE.json",
+                       help="an identity prior (rewind.identity/1), or a keypoint file holding one (a clip's gt.json)")
+    track.add_argument("--prior", choices=("none", "height", "shape", "bones", "exemplar"),
+                       help="which prior of the profile to use (default: the model's own)")
+    track.add_argument("--model", default="triangulate", help="triangulate, or a run folder / model.pt of the body model")
+    track.add_argument("--hand-model", metavar="MODEL.pt", help="the hand model to cascade after the body model")
+    track.add_argument("--seed", type=int, default=0, help="diffusion noise seed")
+    track.add_argument("--json", action="store_true", help="print a JSON summary")
+    track.set_defaults(run=run_track)
+
+
+def _train_config(args, one_step: bool):
+    from tracker.config import TrainConfig
+
+    if not (Path(args.data) / "train").is_dir():
+        raise CommandError(f"--data {args.data}: no train split; build one with `rewind synth dataset`")
+    return TrainConfig(data=args.data, window=args.window, batch_size=args.batch_size, steps=args.steps,
+                       learning_rate=args.lr, seed=args.seed, validate_every=args.validate_every,
+                       checkpoint_every=args.validate_every, one_step=one_step)
+
+
+def run_train(args: argparse.Namespace) -> int:
+    from tracker.baselines import per_frame_config
+    from tracker.config import DenoiserConfig
+    from tracker.train import train
+
+    if args.per_frame:
+        model = per_frame_config(args.part, prior=args.prior, prior_dropout=args.prior_dropout)
+    else:
+        model = DenoiserConfig(part=args.part, prior=args.prior, prior_dropout=args.prior_dropout,
+                               diffusion=not args.no_diffusion, **SIZES[args.size])
+    checkpoint = train(args.out, model, _train_config(args, args.one_step))
+    print(f"wrote {checkpoint}")
+    return 0
+
+
+def run_distill(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from tracker.checkpoint import load_checkpoint
+    from tracker.train import train
+
+    teacher, _ = load_checkpoint(args.teacher)
+    model = replace(teacher.config, **SIZES[args.size])
+    checkpoint = train(args.out, model, _train_config(args, one_step=True), teacher_path=args.teacher)
+    print(f"wrote {checkpoint}")
+    return 0
+
+
+def _model_file(path: str) -> Path:
+    p = Path(path)
+    p = p / "model.pt" if p.is_dir() else p
+    if not p.is_file():
+        raise CommandError(f"--model {path}: no model.pt there (train one with `rewind train`)")
+    return p
+
+
+def _load_profile(path: str):
+    from body.identity import IdentityError, IdentityPrior
+    from body.keypoint_file import KeypointFileError, load_keypoints
+
+    try:
+        return IdentityPrior.load(path)
+    except IdentityError as first:
+        try:
+            sequence = load_keypoints(path)
+        except KeypointFileError:
+            raise CommandError(str(first)) from None
+        if sequence.identity is None:
+            raise CommandError(f"--profile {path}: a keypoint file without an identity") from None
+        return sequence.identity
+
+
+def run_track(args: argparse.Namespace) -> int:
+    import torch
+
+    from body.keypoint_file import KeypointSequence, save_keypoints
+    from synth.clip import load_clip
+    from tracker.baselines import triangulate
+
+    clip = load_clip(args.clip)
+    if clip.keypoints2d is None:
+        raise CommandError(f"{args.clip}: no keypoints2d.json (tracking from images needs the image front-end)")
+    prior = _load_profile(args.profile) if args.profile else None
+    start = time.perf_counter()
+    if args.model == "triangulate":
+        keypoints = triangulate(clip.keypoints2d, clip.camera_poses, clip.rig)
+    else:
+        from tracker.checkpoint import load_checkpoint
+        from tracker.inference import Tracker
+
+        body, info = load_checkpoint(_model_file(args.model))
+        hand, hand_info = load_checkpoint(_model_file(args.hand_model)) if args.hand_model else (None, {})
+        if args.prior and args.prior not in ("none", body.config.prior):
+            raise CommandError(f"--prior {args.prior}: the model was trained with the {body.config.prior} prior")
+        tracker = Tracker(body, hand, clip.rig, info.get("sample_steps", 10), hand_info.get("sample_steps", 10), args.seed)
+        tracker.reset(None if args.prior == "none" else prior)
+        keypoints = tracker.run(torch.as_tensor(clip.keypoints2d), torch.as_tensor(clip.camera_poses)).double().numpy()
+    seconds = time.perf_counter() - start
+    save_keypoints(args.out, KeypointSequence(keypoints, clip.timestamps, clip.fps))
+    summary = {"out": args.out, "frames": len(clip), "model": args.model, "seconds": round(seconds, 3),
+               "ms_per_frame": round(1000 * seconds / len(clip), 3)}
+    if args.json:
+        print_json(summary)
+    else:
+        print(f"wrote {args.out}: {len(clip)} frames, {summary['ms_per_frame']:.2f} ms per frame")
+    return 0

@@ -1,0 +1,74 @@
+"""`rewind train`, `rewind distill` and `rewind track` on a tiny synthetic benchmark."""
+
+import json
+
+import numpy as np
+import pytest
+
+from body.keypoint_file import load_keypoints
+from cli.main import main as rewind_main
+from synth.dataset import BenchmarkConfig, SplitConfig, build_dataset
+
+pytestmark = pytest.mark.slow
+
+
+@pytest.fixture(scope="module")
+def workspace(anny_body, tmp_path_factory):
+    root = tmp_path_factory.mktemp("track")
+    config = BenchmarkConfig(name="tiny", bvh_fraction=0.0, splits={
+        "train": SplitConfig(identities=2, first_identity_seed=0, clips_per_identity=1, clip_frames=40),
+        "val": SplitConfig(identities=1, first_identity_seed=50, clips_per_identity=1, clip_frames=20)})
+    build_dataset(root / "data", config, progress=False)
+    clip = root / "clip"
+    assert rewind_main(["synth", "clip", "--out", str(clip), "--seconds", "1", "--identity-seed", "9", "--no-render"]) == 0
+    return root
+
+
+def _train(workspace, *extra):
+    flags = ["--data", str(workspace / "data"), "--steps", "4", "--window", "20", "--batch-size", "2",
+             "--validate-every", "2"]
+    return rewind_main(["train", "--size", "student", *flags, *extra])
+
+
+def test_triangulation_tracks_a_clip_into_a_keypoint_file(workspace):
+    out = workspace / "tri.json"
+    assert rewind_main(["track", str(workspace / "clip"), "--out", str(out)]) == 0
+    result = load_keypoints(out)
+    assert result.keypoints.shape == (30, 56, 3) and np.isfinite(result.keypoints).all()
+
+
+def test_a_trained_body_and_hand_cascade_tracks_with_a_profile(workspace, capsys):
+    body, hand = workspace / "body", workspace / "hand"
+    assert _train(workspace, "--out", str(body), "--part", "body", "--prior", "exemplar", "--prior-dropout", "0.5") == 0
+    assert _train(workspace, "--out", str(hand), "--part", "hand") == 0
+    log = [json.loads(line) for line in (body / "metrics.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in log] == [2, 4] and "val_mpjpe_mm" in log[-1]
+    out = workspace / "rewind.json"
+    clip = workspace / "clip"
+    argv = ["track", str(clip), "--out", str(out), "--model", str(body), "--hand-model", str(hand / "model.pt"),
+            "--profile", str(clip / "gt.json"), "--json"]
+    capsys.readouterr()
+    assert rewind_main(argv) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["frames"] == 30 and load_keypoints(out).keypoints.shape == (30, 56, 3)
+
+
+def test_distillation_makes_a_one_step_student(workspace):
+    assert _train(workspace, "--out", str(workspace / "teacher"), "--part", "body") == 0
+    student = workspace / "student"
+    flags = ["--data", str(workspace / "data"), "--steps", "2", "--window", "20", "--batch-size", "2",
+             "--validate-every", "2"]
+    assert rewind_main(["distill", "--teacher", str(workspace / "teacher" / "model.pt"), "--out", str(student), *flags]) == 0
+    import torch
+
+    info = torch.load(student / "model.pt", weights_only=False)
+    assert info["sample_steps"] == 1 and info["teacher"].endswith("model.pt") and info["train_config"]["one_step"]
+    assert "distill" in json.loads((student / "metrics.jsonl").read_text().splitlines()[-1])
+
+
+def test_tracking_without_keypoints_or_model_is_a_clear_error(workspace, capsys):
+    assert rewind_main(["track", str(workspace / "clip"), "--out", str(workspace / "x.json"),
+                        "--model", str(workspace / "nothing")]) == 2
+    assert "no model.pt there" in capsys.readouterr().err
+    assert rewind_main(["train", "--data", str(workspace / "missing"), "--out", str(workspace / "r")]) == 2
+    assert "no train split" in capsys.readouterr().err
