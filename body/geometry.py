@@ -55,6 +55,9 @@ def procrustes_align(source: torch.Tensor, target: torch.Tensor, with_scale: boo
 def heading_rotation(forward: torch.Tensor) -> torch.Tensor:
     """(..., 3) body forward directions -> (..., 3, 3) rotations about +Z (world up)
     that turn each direction's horizontal part onto -Y, the canonical facing."""
-    yaw = torch.atan2(forward[..., 0], -forward[..., 1])
-    zero = torch.zeros_like(yaw)
-    return roma.rotvec_to_rotmat(torch.stack([zero, zero, -yaw], dim=-1))
+    # the rotation by -yaw about Z, where yaw is the heading's angle from -Y
+    horizontal = forward[..., :2] / forward[..., :2].norm(dim=-1, keepdim=True).clamp(min=1e-12)
+    s, c = horizontal[..., 0], -horizontal[..., 1]  # sin(yaw), cos(yaw)
+    zero, one = torch.zeros_like(s), torch.ones_like(s)
+    rows = [torch.stack([c, s, zero], -1), torch.stack([-s, c, zero], -1), torch.stack([zero, zero, one], -1)]
+    return torch.stack(rows, dim=-2)
