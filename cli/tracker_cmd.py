@@ -10,8 +10,8 @@ from cli.common import CommandError, print_json
 
 # Sizes that train on a laptop CPU; the paper's sizes stay available.
 SIZES = {
-    "teacher": dict(dim=128, graph_blocks=2, graph_heads=4, temporal_layers=2, temporal_heads=4, window=20),
-    "student": dict(dim=64, graph_blocks=1, graph_heads=2, temporal_layers=1, temporal_heads=2, window=8),
+    "teacher": dict(dim=64, graph_blocks=2, graph_heads=4, temporal_layers=2, temporal_heads=4, window=20),
+    "student": dict(dim=32, graph_blocks=1, graph_heads=2, temporal_layers=1, temporal_heads=2, window=8),
     "paper-teacher": dict(dim=512, graph_blocks=3, graph_heads=4, temporal_layers=3, temporal_heads=4, window=20),
     "paper-student": dict(dim=256, graph_blocks=1, graph_heads=2, temporal_layers=1, temporal_heads=2, window=8),
 }
