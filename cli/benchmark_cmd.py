@@ -1,0 +1,170 @@
+"""`rewind benchmark`: the paper's tables and the speed measurements on this machine."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+from cli.common import CommandError
+
+COLUMNS = ("mpjpe_body", "pa_mpjpe_body", "mpjpe_hand", "pa_mpjpe_hand", "bone_err", "foot_skate")
+HEADERS = ("MPJPE body", "PA-MPJPE body", "MPJPE hand", "PA-MPJPE hand", "Bone Err.", "Foot Skate")
+CHECKPOINTS = Path(__file__).resolve().parents[1] / "tracker" / "checkpoints"
+EXEMPLAR_NOISE_M = 0.02
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser("benchmark", help="reproduce the paper's tables and measure speed",
+                       description="Benchmarks on the synthetic test split; results as JSON and Markdown.")
+    which = p.add_subparsers(dest="benchmark", metavar="WHICH", required=True)
+    table = which.add_parser(
+        "table1",
+        help="Table 1a: baselines, REWIND and the identity priors (mean over seeds)",
+        description=(
+            "Every row of the paper's Table 1a that the checkpoints allow: per-frame baselines, REWIND "
+            "without a prior, + Height / + Shape / + Bone lengths (their own checkpoints), + Exemplar "
+            f"(ground-truth exemplars with {100 * EXEMPLAR_NOISE_M:.0f} cm noise, standing in for exemplars "
+            "from enrolment photos) and + Exemplar-dagger (ground-truth exemplars). Rows without a "
+            "checkpoint are listed as missing."
+        ),
+    )
+    table.add_argument("--data", default="data/synthetic", metavar="DIR")
+    table.add_argument("--checkpoints", default=str(CHECKPOINTS), metavar="DIR")
+    table.add_argument("--split", default="test")
+    table.add_argument("--seeds", type=int, default=5)
+    table.add_argument("--max-clips", type=int, metavar="N", help="only the first N clips (quick looks)")
+    table.add_argument("--out", default="benchmarks/results/table1", metavar="PREFIX", help="writes PREFIX.json and PREFIX.md")
+    table.set_defaults(run=run_table1)
+
+    speed = which.add_parser("speed", help="per-frame streaming latency and offline throughput on this machine")
+    speed.add_argument("--checkpoints", default=str(CHECKPOINTS), metavar="DIR")
+    speed.add_argument("--frames", type=int, default=300)
+    speed.add_argument("--out", default="benchmarks/results/speed.json", metavar="FILE")
+    speed.set_defaults(run=run_speed)
+
+
+def _load(directory: Path, name: str):
+    from tracker.checkpoint import load_checkpoint
+
+    path = directory / f"{name}.pt"
+    return load_checkpoint(path) if path.is_file() else (None, None)
+
+
+def _rows(directory: Path):
+    """(label, Method or None when its checkpoints are missing)."""
+    from tracker.evaluation import Method
+
+    body_s, info_s = _load(directory, "body-student")
+    hand_s, hinfo_s = _load(directory, "hand-student")
+    body_t, info_t = _load(directory, "body-teacher")
+    hand_t, hinfo_t = _load(directory, "hand-teacher")
+    per_frame, _ = _load(directory, "perframe-body")
+
+    def rewind(body, info, hand, hinfo, **kw):
+        if body is None:
+            return None
+        return Method("", body, hand, info.get("sample_steps", 10), (hinfo or {}).get("sample_steps", 10), **kw)
+
+    rows = [("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
+            ("Per-frame regression", None if per_frame is None else Method("per-frame", per_frame, hand_s, 1, 1,
+                                                                            deterministic=True)),
+            ("REWIND (one-step student)", rewind(body_s, info_s, hand_s, hinfo_s)),
+            ("REWIND teacher (10 steps)", rewind(body_t, info_t, hand_t, hinfo_t))]
+    for prior, label in (("height", "+ Height"), ("shape", "+ Shape"), ("bones", "+ Bone lengths")):
+        body, info = _load(directory, f"body-student-{prior}")
+        rows.append((label, rewind(body, info, hand_s, hinfo_s, use_prior=True)))
+    exemplar = body_s is not None and body_s.config.prior == "exemplar"
+    rows.append((f"+ Exemplar (ground truth + {100 * EXEMPLAR_NOISE_M:.0f} cm noise)",
+                 rewind(body_s, info_s, hand_s, hinfo_s, use_prior=True, exemplar_noise_m=EXEMPLAR_NOISE_M)
+                 if exemplar else None))
+    rows.append(("+ Exemplar-dagger (ground truth)",
+                 rewind(body_s, info_s, hand_s, hinfo_s, use_prior=True) if exemplar else None))
+    return rows
+
+
+def run_table1(args: argparse.Namespace) -> int:
+    from tracker.evaluation import evaluate
+
+    if not (Path(args.data) / args.split).is_dir():
+        raise CommandError(f"--data {args.data}: no {args.split} split; build it with `rewind synth dataset`")
+    results = []
+    for label, method in _rows(Path(args.checkpoints)):
+        if method is None:
+            results.append({"method": label, "missing": "no checkpoint"})
+            print(f"{label:45s} (no checkpoint)")
+            continue
+        metrics = evaluate(method, args.data, args.split, args.seeds, args.max_clips)
+        results.append({"method": label, **{k: round(v, 2) for k, v in metrics.items()}})
+        print(f"{label:45s} " + "  ".join(f"{metrics[c]:8.1f}" for c in COLUMNS))
+    command = (f"rewind benchmark table1 --data {args.data} --checkpoints {args.checkpoints} --split {args.split} "
+               f"--seeds {args.seeds}" + (f" --max-clips {args.max_clips}" if args.max_clips else ""))
+    _write(args.out, "Table 1a (synthetic test split, mm)", command, results)
+    return 0
+
+
+def _write(prefix: str, title: str, command: str, rows: list[dict]) -> None:
+    from synth.dataset import code_version
+
+    Path(prefix).parent.mkdir(parents=True, exist_ok=True)
+    report = {"title": title, "command": command, "code_version": code_version(), "rows": rows}
+    Path(f"{prefix}.json").write_text(json.dumps(report, indent=1) + "\n")
+    lines = [f"# {title}", "", f"`{command}`", "", "| Method | " + " | ".join(HEADERS) + " |",
+             "|---|" + "---|" * len(HEADERS)]
+    for row in rows:
+        cells = ["(no checkpoint)"] * len(COLUMNS) if "missing" in row else [f"{row[c]:.1f}" for c in COLUMNS]
+        lines.append(f"| {row['method']} | " + " | ".join(cells) + " |")
+    Path(f"{prefix}.md").write_text("\n".join(lines) + "\n")
+    print(f"wrote {prefix}.json and {prefix}.md")
+
+
+def run_speed(args: argparse.Namespace) -> int:
+    import torch
+
+    from synth.rig import default_rig
+    from tracker.inference import Tracker
+
+    directory = Path(args.checkpoints)
+    rig = default_rig()
+    g = torch.Generator().manual_seed(0)
+    detections = torch.rand(args.frames, 2, 56, 3, generator=g) * torch.tensor([256.0, 256.0, 1.0])
+    poses = torch.eye(4).repeat(args.frames, 2, 1, 1)
+    poses[:, :, 2, 3] = 1.7
+    poses[:, 1, 0, 3] = 0.11
+    results = {}
+    for name in ("student", "teacher"):
+        body, info = _load(directory, f"body-{name}")
+        hand, hinfo = _load(directory, f"hand-{name}")
+        if body is None:
+            results[name] = {"missing": "no checkpoint"}
+            continue
+        tracker = Tracker(body, hand, rig, info.get("sample_steps", 10), (hinfo or {}).get("sample_steps", 10))
+        tracker.run(detections[:20], poses[:20])  # warm-up
+        tracker.reset()
+        latencies = []
+        for d, p in zip(detections, poses):
+            start = time.perf_counter()
+            tracker.step(d, p)
+            latencies.append(1000 * (time.perf_counter() - start))
+        tracker.reset()
+        start = time.perf_counter()
+        tracker.run_offline(detections, poses)
+        offline = time.perf_counter() - start
+        latencies.sort()
+        results[name] = {"streaming_ms_per_frame_median": round(latencies[len(latencies) // 2], 3),
+                         "streaming_ms_per_frame_p90": round(latencies[int(0.9 * len(latencies))], 3),
+                         "offline_frames_per_s": round(args.frames / offline, 1),
+                         "sample_steps": info.get("sample_steps", 10)}
+        print(f"{name}: {results[name]}")
+    if "streaming_ms_per_frame_median" in results.get("student", {}) and "streaming_ms_per_frame_median" in results.get("teacher", {}):
+        results["teacher_over_student_latency"] = round(
+            results["teacher"]["streaming_ms_per_frame_median"] / results["student"]["streaming_ms_per_frame_median"], 2)
+    report = {"command": f"rewind benchmark speed --checkpoints {args.checkpoints} --frames {args.frames}",
+              "keypoint_stage_only": True, "batch": 1, "torch_threads": torch.get_num_threads(),
+              "machine": platform.platform(), "processor": platform.processor() or platform.machine(), **results}
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(report, indent=1) + "\n")
+    print(f"wrote {args.out}")
+    return 0

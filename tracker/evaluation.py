@@ -1,0 +1,82 @@
+"""Evaluation on a split of the synthetic benchmark: every clip tracked whole, the metrics
+of `tracker.metrics` averaged over frames, then over evaluation seeds."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from body.cameras import load_rig
+from body.identity import IdentityPrior
+from synth.dataset import FIELDS
+from tracker.baselines import triangulate
+from tracker.inference import Tracker
+from tracker.metrics import all_metrics
+from tracker.networks import Denoiser
+
+
+@dataclass(frozen=True)
+class Method:
+    """What to evaluate: the triangulation baseline (no models), or a body model with an
+    optional hand model, using the identity prior of each clip when `use_prior`."""
+
+    name: str
+    body: Denoiser | None = None
+    hand: Denoiser | None = None
+    body_steps: int = 10
+    hand_steps: int = 10
+    use_prior: bool = False
+    deterministic: bool = False  # one seed suffices (no sampling noise)
+    exemplar_noise_m: float = 0.0  # stand-in for exemplars estimated from photos
+
+
+def noisy_exemplars(prior: IdentityPrior, sigma_m: float, seed: int) -> IdentityPrior:
+    """The prior with Gaussian noise on its exemplar keypoints (back in canonical form)."""
+    from dataclasses import replace
+
+    from body.identity import canonicalize
+
+    rng = np.random.default_rng(seed)
+    return replace(prior, exemplars=canonicalize(prior.exemplars + rng.normal(scale=sigma_m, size=prior.exemplars.shape)))
+
+
+def split_clips(root: str | Path, split: str):
+    """Yield (detections, camera poses, keypoints, identity seed) of every clip of a split."""
+    folder = Path(root) / split
+    for shard in sorted(folder.glob("shard-[0-9]*")):
+        if shard.name.endswith(".partial"):
+            continue
+        arrays = {key: np.load(shard / f"{key}.npy") for key in FIELDS}
+        for n in range(len(arrays["keypoints"])):
+            yield arrays["detections"][n], arrays["camera_poses"][n], arrays["keypoints"][n], int(arrays["identity_seed"][n])
+
+
+def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_clips: int | None = None) -> dict[str, float]:
+    """Mean metrics (mm) of `method` over the clips of `split` and `seeds` sampling seeds."""
+    rig = load_rig(Path(root) / "rig.json")
+    priors = {int(s): IdentityPrior.from_dict(p) for s, p in json.loads((Path(root) / split / "identities.json").read_text()).items()}
+    if method.exemplar_noise_m > 0:
+        priors = {s: noisy_exemplars(p, method.exemplar_noise_m, s) for s, p in priors.items()}
+    runs = []
+    for seed in range(1 if method.deterministic or method.body is None else seeds):
+        totals, frames = {}, 0
+        tracker = None if method.body is None else Tracker(method.body, method.hand, rig, method.body_steps,
+                                                           method.hand_steps, seed)
+        for k, (detections, poses, keypoints, identity) in enumerate(split_clips(root, split)):
+            if max_clips is not None and k >= max_clips:
+                break
+            if tracker is None:
+                pred = torch.as_tensor(triangulate(detections, poses, rig))
+            else:
+                tracker.reset(priors[identity] if method.use_prior else None)
+                pred = tracker.run_offline(torch.as_tensor(detections), torch.as_tensor(poses)).double()
+            metrics = all_metrics(pred, torch.as_tensor(keypoints, dtype=torch.float64))
+            for key, value in metrics.items():
+                totals[key] = totals.get(key, 0.0) + value * len(keypoints)
+            frames += len(keypoints)
+        runs.append({key: value / frames for key, value in totals.items()})
+    return {key: float(np.mean([r[key] for r in runs])) for key in runs[0]} | {"seeds": len(runs)}
