@@ -72,3 +72,26 @@ def test_tracking_without_keypoints_or_model_is_a_clear_error(workspace, capsys)
     assert "no model.pt there" in capsys.readouterr().err
     assert rewind_main(["train", "--data", str(workspace / "missing"), "--out", str(workspace / "r")]) == 2
     assert "no train split" in capsys.readouterr().err
+
+
+def test_the_benchmarks_write_their_tables_with_the_command(workspace):
+    import shutil
+
+    checkpoints = workspace / "checkpoints"
+    checkpoints.mkdir()
+    for name in ("body", "hand"):
+        if not (workspace / name / "model.pt").exists():
+            assert _train(workspace, "--out", str(workspace / name), "--part", name) == 0
+        shutil.copy(workspace / name / "model.pt", checkpoints / f"{name}-student.pt")
+    prefix = workspace / "table1"
+    argv = ["benchmark", "table1", "--data", str(workspace / "data"), "--checkpoints", str(checkpoints),
+            "--split", "val", "--seeds", "2", "--out", str(prefix)]
+    assert rewind_main(argv) == 0
+    report = json.loads(prefix.with_suffix(".json").read_text())
+    rows = {r["method"]: r for r in report["rows"]}
+    assert rows["REWIND (one-step student)"]["seeds"] == 2 and rows["Triangulation (per-frame)"]["seeds"] == 1
+    assert rows["+ Height"]["missing"] == "no checkpoint"
+    assert "rewind benchmark table1" in report["command"] and "| Method |" in prefix.with_suffix(".md").read_text()
+    speed = workspace / "speed.json"
+    assert rewind_main(["benchmark", "speed", "--checkpoints", str(checkpoints), "--frames", "20", "--out", str(speed)]) == 0
+    assert json.loads(speed.read_text())["student"]["streaming_ms_per_frame_median"] > 0
