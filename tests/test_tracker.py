@@ -25,7 +25,7 @@ def tiny(**overrides) -> Denoiser:
 def inputs(model: Denoiser, seed: int = 0):
     g = torch.Generator().manual_seed(seed)
     upper = torch.randn(B, T, 8, 3, generator=g) if model.config.part == "hand" else None
-    return (torch.randn(B, T, model.count, 3, generator=g), torch.rand(B, T, 2, 56, 3, generator=g),
+    return (torch.randn(B, T, model.count, 3, generator=g), torch.rand(B, T, 56, 12, generator=g),
             torch.randn(B, T, 22, generator=g), torch.full((B,), 700), upper)
 
 

@@ -15,10 +15,7 @@ import torch
 
 from body.cameras import StereoRig
 from tracker.config import DenoiserConfig
-from tracker.features import device_poses
-
-# rays closer to parallel than this (sine of their angle) give no depth
-_MIN_PARALLAX = 1e-3
+from tracker.features import camera_rays, device_poses, ray_midpoints
 
 
 def per_frame_config(part: str = "body", **overrides) -> DenoiserConfig:
@@ -29,24 +26,10 @@ def per_frame_config(part: str = "body", **overrides) -> DenoiserConfig:
 
 def triangulate(detections: np.ndarray, camera_poses: np.ndarray, rig: StereoRig) -> np.ndarray:
     """(T, 2, 56, 3) pixels + confidence, (T, 2, 4, 4) camera-to-world -> (T, 56, 3) world."""
-    detections, camera_poses = np.asarray(detections, float), np.asarray(camera_poses, float)
-    rays, centres, confidence = [], [], detections[..., 2]
-    for v, camera in enumerate(rig.cameras):
-        r, ok = camera.unproject(detections[:, v, :, :2])
-        rays.append(np.einsum("tij,tkj->tki", camera_poses[:, v, :3, :3], r))
-        centres.append(np.broadcast_to(camera_poses[:, v, None, :3, 3], r.shape))
-        confidence[:, v] = np.where(ok, confidence[:, v], 0.0)
-    (d1, d2), (c1, c2) = rays, centres
-    w = c2 - c1
-    b = np.sum(d1 * d2, -1)
-    denom = 1 - b**2
-    s = (np.sum(d1 * w, -1) - b * np.sum(d2 * w, -1)) / np.maximum(denom, 1e-12)
-    t = (b * np.sum(d1 * w, -1) - np.sum(d2 * w, -1)) / np.maximum(denom, 1e-12)
-    p1, p2 = c1 + s[..., None] * d1, c2 + t[..., None] * d2
-    w1, w2 = confidence[:, 0], confidence[:, 1]
-    good = (w1 > 0) & (w2 > 0) & (denom > _MIN_PARALLAX**2) & (s > 0) & (t > 0)
-    points = (w1[..., None] * p1 + w2[..., None] * p2) / np.maximum(w1 + w2, 1e-12)[..., None]
-    return _fill(points, good, device_poses(torch.as_tensor(camera_poses), rig).numpy()[:, :3, 3])
+    detections, camera_poses = torch.as_tensor(detections, dtype=torch.float64), torch.as_tensor(camera_poses, dtype=torch.float64)
+    rays, origins, confidence = camera_rays(detections, camera_poses, rig)
+    points, good = ray_midpoints(origins[:, 0], rays[:, 0], origins[:, 1], rays[:, 1], confidence[:, 0], confidence[:, 1])
+    return _fill(points.numpy(), good.numpy(), device_poses(camera_poses, rig).numpy()[:, :3, 3])
 
 
 def _fill(points: np.ndarray, good: np.ndarray, fallback: np.ndarray) -> np.ndarray:

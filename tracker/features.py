@@ -6,7 +6,7 @@ facing of `body.identity`). The networks see and predict keypoints there, so not
 depends on where in the world the wearer stands or which way they face; how the device
 moved since the previous frame is an input.
 
-Shapes: T frames; observations (T, 2, 56, 3) [u, v, confidence]; camera poses
+Shapes: T frames; detections (T, 2, 56, 3) [u, v, confidence] in pixels; camera poses
 (T, 2, 4, 4) camera-to-world.
 """
 
@@ -17,7 +17,7 @@ import torch
 from body import skeleton
 from body.cameras import StereoRig
 from body.geometry import heading_rotation, invert_transform, rotmat_to_6d
-from tracker.networks import HANDS, PART_KEYPOINTS, UPPER_BODY
+from tracker.networks import HANDS, OBSERVATION_FEATURES, PART_KEYPOINTS, UPPER_BODY
 
 # Hand targets are offsets from the wrist (about 0.1 m): scaled to unit-like values.
 TARGET_SCALE = {"body": 1.0, "hand": 5.0, "joint": 1.0}
@@ -58,14 +58,55 @@ def camera_features(camera_poses: torch.Tensor, frames: torch.Tensor, previous: 
     return torch.cat([per_view, move, yaw[..., None]], dim=-1)
 
 
-def normalized_observations(observations: torch.Tensor, rig: StereoRig) -> torch.Tensor:
-    """(T, 2, 56, 3) pixels -> image coordinates in [-1, 1] around the centre; a missed
-    keypoint stays (0, 0, 0)."""
-    scale = torch.tensor([[c.width / 2, c.height / 2] for c in rig.cameras], dtype=observations.dtype)
-    centre = torch.tensor([[(c.width - 1) / 2, (c.height - 1) / 2] for c in rig.cameras], dtype=observations.dtype)
-    uv = (observations[..., :2] - centre[:, None]) / scale[:, None]
-    seen = observations[..., 2:] > 0
-    return torch.cat([torch.where(seen, uv, torch.zeros_like(uv)), observations[..., 2:]], dim=-1)
+# rays closer to parallel than this (sine of their angle) give no depth
+_MIN_PARALLAX = 1e-3
+
+
+def ray_midpoints(o1, d1, o2, d2, w1, w2):
+    """Confidence-weighted midpoints of the closest points of rays (o, d unit) (..., 3)
+    and whether they are trustworthy (both seen, not parallel, in front of both)."""
+    w = o2 - o1
+    b = (d1 * d2).sum(-1)
+    denom = 1 - b**2
+    e, f = (d1 * w).sum(-1), (d2 * w).sum(-1)
+    s = (e - b * f) / denom.clamp(min=1e-12)
+    t = (b * e - f) / denom.clamp(min=1e-12)
+    p1, p2 = o1 + s[..., None] * d1, o2 + t[..., None] * d2
+    good = (w1 > 0) & (w2 > 0) & (denom > _MIN_PARALLAX**2) & (s > 0) & (t > 0)
+    points = (w1[..., None] * p1 + w2[..., None] * p2) / (w1 + w2).clamp(min=1e-12)[..., None]
+    return points, good
+
+
+def camera_rays(detections: torch.Tensor, camera_poses: torch.Tensor, rig: StereoRig):
+    """(..., 2, 56, 3) pixels + confidence, (..., 2, 4, 4) -> per view world rays
+    (..., 2, 56, 3), their origins (..., 2, 1, 3) and confidences (..., 2, 56), zero where
+    a keypoint was missed or its pixel has no ray."""
+    rays, confidence = [], []
+    for v, camera in enumerate(rig.cameras):
+        r, ok = camera.unproject(detections[..., v, :, :2])
+        rays.append(r @ camera_poses[..., v, None, :3, :3].transpose(-1, -2).squeeze(-3))
+        confidence.append(torch.where(ok, detections[..., v, :, 2], torch.zeros_like(detections[..., v, :, 2])))
+    return torch.stack(rays, -3), camera_poses[..., :, None, :3, 3], torch.stack(confidence, -2)
+
+
+def observation_features(detections: torch.Tensor, camera_poses: torch.Tensor, frames: torch.Tensor,
+                         rig: StereoRig) -> torch.Tensor:
+    """(..., T, 2, 56, 3) detections -> (..., T, 56, 12) in the local frame: each view's
+    viewing ray and confidence, then the rays' triangulated point and its validity. Rays
+    rather than pixels: the geometry of any lens, and any rig, reaches the network the same way."""
+    rays, origins, confidence = camera_rays(detections, camera_poses, rig)
+    rotation = frames[..., None, None, :3, :3]  # local axes in world
+    local_rays = (rays[..., None, :] @ rotation)[..., 0, :]  # (..., T, 2, 56, 3)
+    local_origins = ((origins - frames[..., None, None, :3, 3])[..., None, :] @ rotation)[..., 0, :]
+    seen = (confidence > 0)[..., None]
+    local_rays = torch.where(seen, local_rays, torch.zeros_like(local_rays))
+    point, good = ray_midpoints(local_origins[..., 0, :, :], local_rays[..., 0, :, :], local_origins[..., 1, :, :],
+                                local_rays[..., 1, :, :], confidence[..., 0, :], confidence[..., 1, :])
+    point = torch.where(good[..., None], point, torch.zeros_like(point))
+    features = torch.cat([local_rays[..., 0, :, :], confidence[..., 0, :, None], local_rays[..., 1, :, :],
+                          confidence[..., 1, :, None], point, good[..., None].to(point.dtype)], dim=-1)
+    assert features.shape[-1] == OBSERVATION_FEATURES
+    return features
 
 
 def to_local(points: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:

@@ -23,7 +23,7 @@ from tracker.features import (
     camera_features,
     device_poses,
     local_frames,
-    normalized_observations,
+    observation_features,
     to_keypoints,
 )
 from tracker.networks import UPPER_BODY, Denoiser
@@ -96,7 +96,8 @@ class Tracker:
         poses = torch.as_tensor(camera_poses, dtype=torch.float32)[None]
         frame = local_frames(device_poses(poses, self.rig))  # (1, 4, 4)
         camera = camera_features(poses, frame, self.previous)[None]  # (1, 1, 22)
-        observations = normalized_observations(torch.as_tensor(detections, dtype=torch.float32)[None], self.rig)[None]
+        observations = observation_features(torch.as_tensor(detections, dtype=torch.float32)[None], poses, frame,
+                                            self.rig)[None]
         self.previous = frame[0]
         body_local = None
         outputs = []
@@ -109,6 +110,7 @@ class Tracker:
                 x0, state.caches[s] = state.model.step(x, observations, camera, torch.tensor([k]), upper,
                                                        state.identity, state.caches[s])
                 x = self.schedule.ddim_step(x, x0, k, k_next) if k_next > 0 else x0
+            x = state.model.denormalize(x)
             outputs.append(x)
             if state.model.config.part == "body":
                 body_local = x / TARGET_SCALE["body"]
@@ -131,7 +133,8 @@ class Tracker:
         poses = torch.as_tensor(camera_poses, dtype=torch.float32)
         frames = local_frames(device_poses(poses, self.rig))
         camera = camera_features(poses, frames)[None]
-        observations = normalized_observations(torch.as_tensor(detections, dtype=torch.float32), self.rig)[None]
+        observations = observation_features(torch.as_tensor(detections, dtype=torch.float32), poses, frames,
+                                            self.rig)[None]
         t = len(poses)
         body_local, outputs = None, []
         for index, state in enumerate(self.models):
@@ -143,6 +146,7 @@ class Tracker:
             for k, k_next in zip(state.steps[:-1] or [0], state.steps[1:] or [0]):
                 x0 = model(x, observations, camera, torch.tensor([k]), upper, None, None, identity=state.identity)[0]
                 x = self.schedule.ddim_step(x, x0, k, k_next) if k_next > 0 else x0
+            x = model.denormalize(x)
             outputs.append(x)
             if model.config.part == "body":
                 body_local = x / TARGET_SCALE["body"]

@@ -18,6 +18,7 @@ UPPER_BODY = list(skeleton.UPPER_BODY)
 HANDS = list(skeleton.LEFT_HAND + skeleton.RIGHT_HAND)  # two 21-keypoint MANO sets, wrists first
 PART_KEYPOINTS = {"body": list(skeleton.BODY), "hand": HANDS, "joint": list(range(skeleton.NUM_KEYPOINTS))}
 CAMERA_FEATURES = 2 * 9 + 4  # per view 6D rotation + position; device motion (dx, dy, dz, dyaw)
+OBSERVATION_FEATURES = 12  # per keypoint: both views' ray (3) and confidence, the triangulated point and validity
 PRIOR_FEATURES = {"height": 1, "shape": 6, "bones": len(skeleton.BONES), "exemplar": skeleton.NUM_KEYPOINTS * 3}
 
 
@@ -198,7 +199,8 @@ class IdentityEncoder(nn.Module):
 
 
 class Denoiser(nn.Module):
-    """x_k (B, T, N, 3), observations (B, T, 2, 56, 3), camera features (B, T, 22), steps
+    """x_k (B, T, N, 3), observations (B, T, 56, 12) (`tracker.features.observation_features`),
+    camera features (B, T, 22), steps
     k (B,) [, upper body (B, T, 8, 3)] [, identity prior] -> x0 (B, T, N, 3), and the
     frame encoder's own estimate (B, T, N, 3) for the auxiliary loss."""
 
@@ -209,7 +211,7 @@ class Denoiser(nn.Module):
         self.register_buffer("keypoints", torch.tensor(keypoints), persistent=False)
         n, d = len(keypoints), config.dim
         self.count = n
-        self.token = nn.Linear(3 + 6, d)  # noisy keypoint + both views' (u, v, confidence)
+        self.token = nn.Linear(3 + OBSERVATION_FEATURES, d)  # noisy keypoint + what the cameras saw of it
         self.joint_embedding = nn.Parameter(torch.randn(n, d) * 0.02)
         self.camera = Mlp2(CAMERA_FEATURES, d)
         self.time = Mlp2(d, d)
@@ -228,12 +230,22 @@ class Denoiser(nn.Module):
         )
         self.norm = nn.LayerNorm(d)
         self.head = nn.Linear(d, n * 3)
+        # Diffusion runs on targets standardised with the training data's statistics
+        # (set by the trainer, saved with the weights): small pose variations then stand
+        # out of the noise at every step.
+        self.register_buffer("target_mean", torch.zeros(n, 3))
+        self.register_buffer("target_std", torch.ones(()))
+
+    def normalize(self, x: torch.Tensor) -> torch.Tensor:
+        return (x - self.target_mean) / self.target_std
+
+    def denormalize(self, x: torch.Tensor) -> torch.Tensor:
+        return x * self.target_std + self.target_mean
 
     def frame_features(self, x_k, observations, camera, k, upper=None):
         """Per-frame encoding: (B, T, N, 3) ... -> tokens (B, T, D) and frame estimate."""
         b, t = x_k.shape[:2]
-        obs = observations[:, :, :, self.keypoints].permute(0, 1, 3, 2, 4).reshape(b, t, self.count, 6)
-        tokens = self.token(torch.cat([x_k, obs], dim=-1)) + self.joint_embedding
+        tokens = self.token(torch.cat([x_k, observations[:, :, self.keypoints]], dim=-1)) + self.joint_embedding
         frame = self.camera(camera) + self.time(sinusoidal(k, self.config.dim))[:, None]
         if self.upper is not None:
             frame = frame + self.upper(upper.flatten(2))

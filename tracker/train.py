@@ -27,7 +27,7 @@ from tracker.features import (
     camera_features,
     device_poses,
     local_frames,
-    normalized_observations,
+    observation_features,
     targets,
     to_keypoints,
     to_local,
@@ -44,7 +44,7 @@ def batch_inputs(batch: dict[str, torch.Tensor], rig: StereoRig, config: Denoise
     frames = local_frames(device_poses(poses, rig))
     keypoints = batch["keypoints"].float()
     return {
-        "observations": normalized_observations(batch["detections"].float(), rig),
+        "observations": observation_features(batch["detections"].float(), poses, frames, rig),
         "camera": camera_features(poses, frames),
         "frames": frames,
         "keypoints": keypoints,
@@ -61,25 +61,38 @@ def denoise(model, inputs, x_k, k, withheld=None):
 @torch.no_grad()
 def sample(model: Denoiser, inputs: dict[str, Any], schedule: NoiseSchedule, steps: int,
            generator: torch.Generator | None = None) -> torch.Tensor:
-    """x0 (B, T, N, 3) by DDIM from pure noise in `steps` steps (offline, causal)."""
+    """x0 (B, T, N, 3), in the targets' units, by DDIM from pure noise in `steps` steps
+    (offline, causal)."""
     target = inputs["target"]
     b = target.shape[0]
     if not model.config.diffusion:
-        return denoise(model, inputs, torch.zeros_like(target), torch.zeros(b, dtype=torch.long))[0]
+        return model.denormalize(denoise(model, inputs, torch.zeros_like(target), torch.zeros(b, dtype=torch.long))[0])
     x = torch.randn(target.shape, generator=generator)
     sequence = schedule.sample_steps(steps) + [0]
     for k, k_next in zip(sequence[:-1], sequence[1:]):
         x0 = denoise(model, inputs, x, torch.full((b,), k, dtype=torch.long))[0]
         x = schedule.ddim_step(x, x0, k, k_next) if k_next > 0 else x0
-    return x
+    return model.denormalize(x)
+
+
+@torch.no_grad()
+def set_target_statistics(model: Denoiser, dataset, rig: StereoRig, windows: int = 128) -> None:
+    """Per-keypoint mean and overall standard deviation of the targets of `windows`
+    windows spread over the training set."""
+    picks = torch.linspace(0, len(dataset) - 1, min(windows, len(dataset))).long().tolist()
+    batch = torch.utils.data.default_collate([dataset[i] for i in picks])
+    target = batch_inputs(batch, rig, model.config)["target"].flatten(0, 1)  # (W T, N, 3)
+    mean = target.mean(dim=0)
+    model.target_mean.copy_(mean)
+    model.target_std.copy_((target - mean).std().clamp(min=1e-6))
 
 
 def training_losses(model, inputs, schedule: NoiseSchedule, config: TrainConfig, step: int,
                     teacher: Denoiser | None = None, generator: torch.Generator | None = None) -> dict[str, torch.Tensor]:
     """The weighted loss terms of one batch."""
-    target = inputs["target"]
-    b = target.shape[0]
     net = model.module if hasattr(model, "module") else model
+    target = net.normalize(inputs["target"])
+    b = target.shape[0]
     if not net.config.diffusion:
         k = torch.zeros(b, dtype=torch.long)
         x_k = torch.zeros_like(target)
@@ -96,14 +109,17 @@ def training_losses(model, inputs, schedule: NoiseSchedule, config: TrainConfig,
     terms = {
         "simple": losses.simple(pred, target),
         "vel": (w.late_vel if late else w.vel) * losses.velocity(pred, target),
-        "foot": (w.late_foot if late else w.foot) * losses.foot(net.config.part, pred, inputs["keypoints"], inputs["frames"]),
+        "foot": (w.late_foot if late else w.foot) * losses.foot(net.config.part, net.denormalize(pred),
+                                                                 inputs["keypoints"], inputs["frames"]),
         "frame": w.frame * losses.simple(frame_pred, target),
     }
     if teacher is not None:
+        # the teacher works in its own standardised units
         k_small = torch.full((b,), config.distill_small_k, dtype=torch.long)
-        noisy = schedule.add_noise(pred.detach(), k_small, torch.randn(target.shape, generator=generator))
+        seen = teacher.normalize(net.denormalize(pred.detach()))
+        noisy = schedule.add_noise(seen, k_small, torch.randn(target.shape, generator=generator))
         with torch.no_grad():
-            teacher_out = denoise(teacher, inputs, noisy, k_small, withheld)[0]
+            teacher_out = net.normalize(teacher.denormalize(denoise(teacher, inputs, noisy, k_small, withheld)[0]))
         terms["distill"] = w.distill * losses.distill(pred, teacher_out)
     terms["total"] = sum(terms.values())
     return terms
@@ -158,6 +174,7 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
         teacher.requires_grad_(False)
 
     model = Denoiser(model_config)
+    set_target_statistics(model, train_set, rig)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     step = 0
     if checkpoint.exists():
