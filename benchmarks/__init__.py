@@ -1,0 +1,32 @@
+"""Benchmark scripts (`python -m benchmarks.NAME`); results go to benchmarks/results/."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+from pathlib import Path
+from typing import Any
+
+
+def machine_info() -> dict[str, Any]:
+    import numpy
+    import torch
+
+    return {
+        "cpu_count": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+        "torch": torch.__version__,
+        "numpy": numpy.__version__,
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+    }
+
+
+def write_report(path: str, report: dict[str, Any]) -> None:
+    """The report with the machine it ran on, as JSON."""
+    from synth.dataset import code_version
+
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    Path(path).write_text(json.dumps({**report, "code_version": code_version(), "machine": machine_info()}, indent=1) + "\n")
+    print(f"wrote {path}")

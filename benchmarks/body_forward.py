@@ -7,16 +7,13 @@ full-mesh paths, with one shape shared by the batch and with a shape per sample.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import statistics
 import time
-from pathlib import Path
 
 import roma
 import torch
 
+from benchmarks import write_report
 from body.models.anny_model import AnnyBody
 
 GOAL_JOINTS_MS = 30.0
@@ -65,17 +62,8 @@ def main() -> None:
         "repeats": args.repeats,
         "goal_joints_only_ms": GOAL_JOINTS_MS,
         "results": results,
-        "machine": {
-            "cpu_count": os.cpu_count(),
-            "torch_threads": torch.get_num_threads(),
-            "torch": torch.__version__,
-            "platform": platform.platform(),
-            "processor": platform.processor() or platform.machine(),
-        },
     }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(report, indent=1) + "\n")
-    print(f"wrote {args.out}")
+    write_report(args.out, report)
 
 
 if __name__ == "__main__":

@@ -16,19 +16,16 @@ the rendered depth test.
 from __future__ import annotations
 
 import argparse
-import json
-import os
-import platform
 import statistics
 import time
 from dataclasses import asdict
-from pathlib import Path
 
 import numba
 import numpy as np
 import roma
 import torch
 
+from benchmarks import write_report
 from body.models.anny_model import AnnyBody
 from synth.identity import SyntheticIdentity
 from synth.observations import DetectorNoise, capsule_occlusion, observe
@@ -153,19 +150,9 @@ def main() -> None:
         "results": results,
         "keypoint_level": observation,
         "visible_keypoint_fraction": round(float(visible.mean()), 3),
-        "machine": {
-            "cpu_count": os.cpu_count(),
-            "torch_threads": torch.get_num_threads(),
-            "torch": torch.__version__,
-            "numpy": np.__version__,
-            "numba": numba.__version__,
-            "platform": platform.platform(),
-            "processor": platform.processor() or platform.machine(),
-        },
+        "numba": numba.__version__,
     }
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(report, indent=1) + "\n")
-    print(f"wrote {args.out}")
+    write_report(args.out, report)
 
 
 if __name__ == "__main__":

@@ -19,10 +19,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from body import skeleton
 from body.models.anny_model import AnnyBody
 from synth.bvh import BvhMotion, read_bvh
-from synth.grounding import ground_motion
 from synth.joint_map import JointMap, load_mapping, map_skeleton
 from synth.motion import Motion
 

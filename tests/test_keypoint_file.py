@@ -3,7 +3,6 @@ import json
 import numpy as np
 import pytest
 
-from body import skeleton
 from body.keypoint_file import KeypointFileError, KeypointSequence, load_keypoints, save_keypoints
 
 

@@ -6,7 +6,7 @@ import torch
 
 from body import skeleton
 from synth.observations import DetectorNoise, capsule_occlusion, observe
-from synth.rig import default_rig, device_poses, head_to_device
+from synth.rig import default_rig, device_poses
 
 pytestmark = pytest.mark.slow
 

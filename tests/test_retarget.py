@@ -95,7 +95,7 @@ def test_a_captured_hand_drives_the_fingers_of_its_side(anny_body, people, tmp_p
     spliced = splice_hand(anny_body, person.shape_tensor(), body_motion, hand, "left")
     before = pose_sequence(anny_body, person.shape_tensor(), body_motion)
     after = pose_sequence(anny_body, person.shape_tensor(), spliced)
-    left, right = list(skeleton.LEFT_FINGERS), list(skeleton.RIGHT_FINGERS)
+    right = list(skeleton.RIGHT_FINGERS)
     assert np.allclose(after[:, right], before[:, right]) and np.allclose(after[:, :16], before[:, :16])
     i = skeleton.INDEX
     reach = np.linalg.norm(after[:, i["left_middle_tip"]] - after[:, i["left_middle_mcp"]], axis=-1)

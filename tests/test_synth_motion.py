@@ -74,13 +74,11 @@ def test_curled_fingers_bring_the_tips_towards_the_palm(anny_body):
     frames = 4
     still = Motion(np.tile(np.eye(3), (frames, anny_body.num_joints, 1, 1)), np.zeros((frames, 3)))
     axes = flexion_axes(anny_body, anny_body.default_shape())
-    rng = np.random.default_rng(0)
-    curled = add_fingers(still, anny_body.joint_names, axes, rng, rest_curl=1.0)
+    curled = add_fingers(still, anny_body.joint_names, axes, np.random.default_rng(0), rest_curl=1.0)
     i = skeleton.INDEX
-    for m, in_fist in ((still, False), (curled, True)):
-        kp = pose_sequence(anny_body, anny_body.default_shape(), m)
-        reach = np.linalg.norm(kp[:, i["left_middle_tip"]] - kp[:, i["left_wrist"]], axis=-1)
-        if in_fist:
-            assert (reach < straight - 0.02).all()
-        else:
-            straight = reach
+
+    def reach(motion):
+        kp = pose_sequence(anny_body, anny_body.default_shape(), motion)
+        return np.linalg.norm(kp[:, i["left_middle_tip"]] - kp[:, i["left_wrist"]], axis=-1)
+
+    assert (reach(curled) < reach(still) - 0.02).all()

@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 import torch
 
-from body import skeleton
 from body.identity import IdentityPrior, canonicalize
 from synth.rig import default_rig
 from tracker.checkpoint import load_checkpoint, save_checkpoint
