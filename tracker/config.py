@@ -81,6 +81,7 @@ class LossWeights:
     late_vel: float = 4000.0
     late_foot: float = 20000.0
     late_fraction: float = 0.005
+    late_lr_scale: float = 0.1  # learning rate factor while the raised weights apply
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,8 @@
 `train` fits one model (body, hand or joint; any prior) with DDPM x0 prediction and the
 paper's losses, or a one-step model at k = K, distilled from a frozen teacher when one
 is given. Checkpoints are written every `checkpoint_every` steps and training resumes
-from the last one; validation metrics go to `metrics.jsonl` beside it. Under `torchrun`
+from the last one; validation metrics go to `metrics.jsonl` beside it, and the weights
+with the best validation MPJPE to `best.pt`. Under `torchrun`
 the model is wrapped in DistributedDataParallel, each process seeing its own share.
 """
 
@@ -202,6 +203,7 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
     }
     bar = tqdm(total=config.steps, initial=step, desc=f"train {model_config.part}", disable=not progress or rank)
     log = out / "metrics.jsonl"
+    best = torch.load(out / "best.pt", weights_only=False)["val_mpjpe_mm"] if (out / "best.pt").exists() else float("inf")
     epoch = 0
     while step < config.steps:
         if sampler is not None:
@@ -210,6 +212,10 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
             if step >= config.steps:
                 break
             model.train()
+            if step >= config.steps * (1 - config.losses.late_fraction):
+                # the raised velocity and foot weights need a gentler step
+                for group in optimiser.param_groups:
+                    group["lr"] = config.learning_rate * config.losses.late_lr_scale
             terms = training_losses(wrapped, batch_inputs(batch, rig, model_config), schedule, config, step, teacher)
             optimiser.zero_grad()
             terms["total"].backward()
@@ -223,6 +229,9 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
                     model.eval()
                     val_loader = torch.utils.data.DataLoader(val_set, batch_size=config.batch_size)
                     record.update(validate(model, val_loader, rig, schedule, sample_steps, config.seed))
+                    if record["val_mpjpe_mm"] < best:
+                        best = record["val_mpjpe_mm"]
+                        save_checkpoint(out / "best.pt", model, step=step, val_mpjpe_mm=best, **provenance)
                 with log.open("a") as f:
                     f.write(json.dumps(record) + "\n")
             if rank == 0 and (step % config.checkpoint_every == 0 or step == config.steps):
