@@ -81,8 +81,12 @@ def add_parser(sub) -> None:
                        help="an identity prior (rewind.identity/1), or a keypoint file holding one (a clip's gt.json)")
     track.add_argument("--prior", choices=("none", "height", "shape", "bones", "exemplar"),
                        help="which prior of the profile to use (default: the model's own)")
-    track.add_argument("--model", default="triangulate", help="triangulate, or a run folder / model.pt of the body model")
-    track.add_argument("--hand-model", metavar="MODEL.pt", help="the hand model to cascade after the body model")
+    track.add_argument("--model", default="student",
+                       help="student or teacher (the shipped checkpoints), triangulate (the baseline), or a run "
+                            "folder / .pt file of a body model (default: student)")
+    track.add_argument("--hand-model", metavar="MODEL.pt",
+                       help="the hand model to cascade after a body model given as a path (the shipped ones "
+                            "come in pairs)")
     track.add_argument("--seed", type=int, default=0, help="diffusion noise seed")
     track.add_argument("--json", action="store_true", help="print a JSON summary")
     track.set_defaults(run=run_track)
@@ -124,6 +128,9 @@ def run_distill(args: argparse.Namespace) -> int:
     checkpoint = train(args.out, model, _train_config(args, one_step=True), teacher_path=args.teacher)
     print(f"wrote {checkpoint}")
     return 0
+
+
+SHIPPED = Path(__file__).resolve().parents[1] / "tracker" / "checkpoints"
 
 
 def _model_file(path: str) -> Path:
@@ -168,8 +175,14 @@ def run_track(args: argparse.Namespace) -> int:
         from tracker.checkpoint import load_checkpoint
         from tracker.inference import Tracker
 
-        body, info = load_checkpoint(_model_file(args.model))
-        hand, hand_info = load_checkpoint(_model_file(args.hand_model)) if args.hand_model else (None, {})
+        if args.model in ("student", "teacher"):
+            body_path, hand_path = SHIPPED / f"body-{args.model}.pt", SHIPPED / f"hand-{args.model}.pt"
+            if not body_path.is_file():
+                raise CommandError(f"no shipped {args.model} checkpoint in {SHIPPED}; train one (scripts/train_checkpoints.sh)")
+        else:
+            body_path, hand_path = _model_file(args.model), args.hand_model and _model_file(args.hand_model)
+        body, info = load_checkpoint(body_path)
+        hand, hand_info = load_checkpoint(hand_path) if hand_path else (None, {})
         if args.prior and args.prior not in ("none", body.config.prior):
             raise CommandError(f"--prior {args.prior}: the model was trained with the {body.config.prior} prior")
         tracker = Tracker(body, hand, clip.rig, info.get("sample_steps", 10), hand_info.get("sample_steps", 10), args.seed)

@@ -32,7 +32,7 @@ def _train(workspace, *extra):
 
 def test_triangulation_tracks_a_clip_into_a_keypoint_file(workspace):
     out = workspace / "tri.json"
-    assert rewind_main(["track", str(workspace / "clip"), "--out", str(out)]) == 0
+    assert rewind_main(["track", str(workspace / "clip"), "--out", str(out), "--model", "triangulate"]) == 0
     result = load_keypoints(out)
     assert result.keypoints.shape == (30, 56, 3) and np.isfinite(result.keypoints).all()
 
