@@ -127,6 +127,7 @@ def run_speed(args: argparse.Namespace) -> int:
     from tracker.inference import Tracker
 
     directory = Path(args.checkpoints)
+    torch.set_num_threads(1)  # as `rewind track` streams
     rig = default_rig()
     g = torch.Generator().manual_seed(0)
     detections = torch.rand(args.frames, 2, 56, 3, generator=g) * torch.tensor([256.0, 256.0, 1.0])

@@ -185,6 +185,8 @@ def run_track(args: argparse.Namespace) -> int:
         hand, hand_info = load_checkpoint(hand_path) if hand_path else (None, {})
         if args.prior and args.prior not in ("none", body.config.prior):
             raise CommandError(f"--prior {args.prior}: the model was trained with the {body.config.prior} prior")
+        # a frame is many small operations: one thread beats a pool that spins between them
+        torch.set_num_threads(1)
         tracker = Tracker(body, hand, clip.rig, info.get("sample_steps", 10), hand_info.get("sample_steps", 10), args.seed)
         tracker.reset(None if args.prior == "none" else prior)
         keypoints = tracker.run(torch.as_tensor(clip.keypoints2d), torch.as_tensor(clip.camera_poses)).double().numpy()
