@@ -13,6 +13,14 @@ from cli.common import CommandError
 COLUMNS = ("mpjpe_body", "pa_mpjpe_body", "mpjpe_hand", "pa_mpjpe_hand", "bone_err", "foot_skate")
 HEADERS = ("MPJPE body", "PA-MPJPE body", "MPJPE hand", "PA-MPJPE hand", "Bone Err.", "Foot Skate")
 CHECKPOINTS = Path(__file__).resolve().parents[1] / "tracker" / "checkpoints"
+
+
+def _shown(path: str) -> str:
+    """A path as the command line should repeat it: relative when it lies below here."""
+    import os
+
+    relative = os.path.relpath(path)
+    return path if relative.startswith("..") else relative
 EXEMPLAR_NOISE_M = 0.02
 
 
@@ -99,7 +107,7 @@ def run_table1(args: argparse.Namespace) -> int:
         metrics = evaluate(method, args.data, args.split, args.seeds, args.max_clips)
         results.append({"method": label, **{k: round(v, 2) for k, v in metrics.items()}})
         print(f"{label:45s} " + "  ".join(f"{metrics[c]:8.1f}" for c in COLUMNS))
-    command = (f"rewind benchmark table1 --data {args.data} --checkpoints {args.checkpoints} --split {args.split} "
+    command = (f"rewind benchmark table1 --data {args.data} --checkpoints {_shown(args.checkpoints)} --split {args.split} "
                f"--seeds {args.seeds}" + (f" --max-clips {args.max_clips}" if args.max_clips else ""))
     _write(args.out, "Table 1a (synthetic test split, mm)", command, results)
     return 0
@@ -162,7 +170,7 @@ def run_speed(args: argparse.Namespace) -> int:
     if "streaming_ms_per_frame_median" in results.get("student", {}) and "streaming_ms_per_frame_median" in results.get("teacher", {}):
         results["teacher_over_student_latency"] = round(
             results["teacher"]["streaming_ms_per_frame_median"] / results["student"]["streaming_ms_per_frame_median"], 2)
-    report = {"command": f"rewind benchmark speed --checkpoints {args.checkpoints} --frames {args.frames}",
+    report = {"command": f"rewind benchmark speed --checkpoints {_shown(args.checkpoints)} --frames {args.frames}",
               "keypoint_stage_only": True, "batch": 1, "torch_threads": torch.get_num_threads(),
               "machine": platform.platform(), "processor": platform.processor() or platform.machine(), **results}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
