@@ -69,7 +69,7 @@ def _rows(directory: Path):
     hand_s, hinfo_s = _load(directory, "hand-student")
     body_t, info_t = _load(directory, "body-teacher")
     hand_t, hinfo_t = _load(directory, "hand-teacher")
-    per_frame, _ = _load(directory, "perframe-body")
+    per_frame, _ = _load(directory, "perframe-joint")
 
     def rewind(body, info, hand, hinfo, **kw):
         if body is None:
@@ -77,7 +77,7 @@ def _rows(directory: Path):
         return Method("", body, hand, info.get("sample_steps", 10), (hinfo or {}).get("sample_steps", 10), **kw)
 
     rows = [("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
-            ("Per-frame regression", None if per_frame is None else Method("per-frame", per_frame, hand_s, 1, 1,
+            ("Per-frame regression", None if per_frame is None else Method("per-frame", per_frame, None, 1, 1,
                                                                             deterministic=True)),
             ("REWIND (one-step student)", rewind(body_s, info_s, hand_s, hinfo_s)),
             ("REWIND teacher (10 steps)", rewind(body_t, info_t, hand_t, hinfo_t))]

@@ -46,7 +46,8 @@ def add_parser(sub) -> None:
                        help="withhold the prior from this share of windows, so one model runs with or without it")
     train.add_argument("--one-step", action="store_true", help="train at k = K only (one-step model without distillation)")
     train.add_argument("--no-diffusion", action="store_true", help="plain regression (the No Diffusion ablation)")
-    train.add_argument("--per-frame", action="store_true", help="the per-frame regression baseline (no temporal context)")
+    train.add_argument("--per-frame", action="store_true",
+                       help="the per-frame regression baseline (no temporal context; use with --part joint)")
     _training_flags(train)
     train.set_defaults(run=run_train)
 

@@ -12,8 +12,9 @@ rewind train --part body --size teacher --prior exemplar --prior-dropout 0.3 --s
 rewind train --part hand --size teacher --steps "$STEPS" --out "$RUNS/hand-teacher" "${common[@]}"
 rewind distill --teacher "$RUNS/body-teacher/best.pt" --steps "$STEPS" --out "$RUNS/body-student" "${common[@]}"
 rewind distill --teacher "$RUNS/hand-teacher/best.pt" --steps "$STEPS" --out "$RUNS/hand-student" "${common[@]}"
+rewind train --per-frame --part joint --steps "$STEPS" --out "$RUNS/perframe-joint" "${common[@]}"
 mkdir -p tracker/checkpoints
-for run in body-teacher hand-teacher body-student hand-student; do
+for run in body-teacher hand-teacher body-student hand-student perframe-joint; do
   cp "$RUNS/$run/best.pt" "tracker/checkpoints/$run.pt"
   cp "$RUNS/$run/metrics.jsonl" "tracker/checkpoints/$run.metrics.jsonl"
 done

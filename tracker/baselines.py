@@ -18,9 +18,10 @@ from tracker.config import DenoiserConfig
 from tracker.features import camera_rays, device_poses, ray_midpoints
 
 
-def per_frame_config(part: str = "body", **overrides) -> DenoiserConfig:
-    """The per-frame regression baseline: frame encoder only, no temporal context."""
-    return DenoiserConfig(**{**dict(part=part, dim=128, graph_blocks=2, graph_heads=4, temporal_layers=1,
+def per_frame_config(part: str = "joint", **overrides) -> DenoiserConfig:
+    """The per-frame regression baseline: all keypoints from the frame encoder alone, no
+    temporal context, no diffusion."""
+    return DenoiserConfig(**{**dict(part=part, dim=64, graph_blocks=2, graph_heads=4, temporal_layers=1,
                                     temporal_heads=4, window=0, diffusion=False), **overrides})
 
 
