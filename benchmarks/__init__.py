@@ -23,6 +23,20 @@ def machine_info() -> dict[str, Any]:
     }
 
 
+def time_calls(fn, repeats: int, warmup: int = 0) -> list[float]:
+    """Milliseconds of `repeats` calls `fn(i)` after `warmup` untimed ones."""
+    import time
+
+    for i in range(warmup):
+        fn(i)
+    times = []
+    for i in range(repeats):
+        start = time.perf_counter()
+        fn(i)
+        times.append((time.perf_counter() - start) * 1000)
+    return times
+
+
 def write_report(path: str, report: dict[str, Any]) -> None:
     """The report with the machine it ran on, as JSON."""
     from synth.dataset import code_version

@@ -8,26 +8,14 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 
 import roma
 import torch
 
-from benchmarks import write_report
+from benchmarks import time_calls, write_report
 from body.models.anny_model import AnnyBody
 
 GOAL_JOINTS_MS = 30.0
-
-
-def time_calls(fn, repeats: int, warmup: int = 3) -> list[float]:
-    for _ in range(warmup):
-        fn()
-    times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        fn()
-        times.append((time.perf_counter() - start) * 1000)
-    return times
 
 
 def main() -> None:
@@ -46,7 +34,7 @@ def main() -> None:
     with torch.inference_mode():
         for shape_case, shape in shapes.items():
             for path, with_vertices in (("joints_only", False), ("full_mesh", True)):
-                times = time_calls(lambda: model(shape, pose, with_vertices=with_vertices), args.repeats)
+                times = time_calls(lambda _: model(shape, pose, with_vertices=with_vertices), args.repeats, warmup=3)
                 key = f"{path}/{shape_case}"
                 results[key] = {
                     "median_ms": round(statistics.median(times), 3),

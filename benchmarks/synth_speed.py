@@ -25,7 +25,7 @@ import numpy as np
 import roma
 import torch
 
-from benchmarks import write_report
+from benchmarks import time_calls, write_report
 from body.models.anny_model import AnnyBody
 from synth.identity import SyntheticIdentity
 from synth.observations import DetectorNoise, capsule_occlusion, observe
@@ -48,15 +48,6 @@ def random_poses(model: AnnyBody, n: int, seed: int = 0) -> torch.Tensor:
         if name.split(".")[0] in POSED_BONES:
             rotvec[:, i] = POSE_STD_RAD * torch.randn(n, 3, generator=generator)
     return roma.rotvec_to_rotmat(rotvec)
-
-
-def time_calls(fn, n: int) -> list[float]:
-    times = []
-    for i in range(n):
-        start = time.perf_counter()
-        fn(i)
-        times.append((time.perf_counter() - start) * 1000)
-    return times
 
 
 def summary(times: list[float]) -> dict[str, float]:

@@ -71,17 +71,17 @@ def test_evaluate_refuses_a_file_with_other_keypoint_names(gt_file, tmp_path, ca
     assert "unknown keypoint name 'right_hand'" in capsys.readouterr().err
 
 
+def _help(module: str, *argv: str) -> str:
+    out = subprocess.run([sys.executable, "-m", module, *argv, "--help"], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    return out.stdout
+
+
 def test_console_scripts_explain_themselves():
-    for argv in (["rewind", "--help"], ["rewind", "evaluate", "--help"], ["enroll", "--help"]):
-        out = subprocess.run([sys.executable, "-m", *_module(argv[0]), *argv[1:]], capture_output=True, text=True)
-        assert out.returncode == 0, out.stderr
-    enroll_help = subprocess.run([sys.executable, "-m", "cli.enroll_cmd", "--help"], capture_output=True, text=True).stdout
+    assert "COMMAND" in _help("cli.main") and "--pred" in _help("cli.main", "evaluate")
+    enroll_help = _help("cli.enroll_cmd")
     for flag in ("--photos", "--height", "--name", "--store", "--json", "--report", "--body-model"):
         assert flag in enroll_help
-
-
-def _module(script):
-    return ["cli.main"] if script == "rewind" else ["cli.enroll_cmd"]
 
 
 @pytest.mark.parametrize(
