@@ -21,31 +21,41 @@ def _shown(path: str) -> str:
 
     relative = os.path.relpath(path)
     return path if relative.startswith("..") else relative
-EXEMPLAR_NOISE_M = 0.02
+
+
+EXEMPLAR_NOISE_M = 0.02  # stand-in for the error of exemplars estimated from photos
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser("benchmark", help="reproduce the paper's tables and measure speed",
                        description="Benchmarks on the synthetic test split; results as JSON and Markdown.")
     which = p.add_subparsers(dest="benchmark", metavar="WHICH", required=True)
-    table = which.add_parser(
-        "table1",
-        help="Table 1a: baselines, REWIND and the identity priors (mean over seeds)",
-        description=(
-            "Every row of the paper's Table 1a that the checkpoints allow: per-frame baselines, REWIND "
-            "without a prior, + Height / + Shape / + Bone lengths (their own checkpoints), + Exemplar "
-            f"(ground-truth exemplars with {100 * EXEMPLAR_NOISE_M:.0f} cm noise, standing in for exemplars "
-            "from enrolment photos) and + Exemplar-dagger (ground-truth exemplars). Rows without a "
-            "checkpoint are listed as missing."
-        ),
-    )
-    table.add_argument("--data", default="data/synthetic", metavar="DIR")
-    table.add_argument("--checkpoints", default=str(CHECKPOINTS), metavar="DIR")
-    table.add_argument("--split", default="test")
-    table.add_argument("--seeds", type=int, default=5)
-    table.add_argument("--max-clips", type=int, metavar="N", help="only the first N clips (quick looks)")
-    table.add_argument("--out", default="benchmarks/results/table1", metavar="PREFIX", help="writes PREFIX.json and PREFIX.md")
-    table.set_defaults(run=run_table1)
+    tables = {
+        "table1": ("Table 1a: baselines, REWIND and the identity priors (mean over seeds)",
+                   "Every row of the paper's Table 1a that the checkpoints allow: per-frame baselines, REWIND "
+                   "without a prior, + Height / + Shape / + Bone lengths (their own checkpoints), + Exemplar "
+                   f"(ground-truth exemplars with {100 * EXEMPLAR_NOISE_M:.0f} cm noise, standing in for exemplars "
+                   "from enrolment photos) and + Exemplar-dagger (ground-truth exemplars). Rows without a "
+                   "checkpoint are listed as missing.", "test"),
+        "ablation": ("Table 2: no diffusion, joint body-hand, one step without distillation, REWIND, multi-step",
+                     "The paper's Table 2 rows, none of them using a prior: plain regression, one model for all "
+                     "56 keypoints, a one-step model trained without a teacher, the distilled student and its "
+                     "10-step teacher.", "test"),
+        "length": ("length generalisation: 1960-frame sequences against 196-frame ones",
+                   "REWIND (student and teacher) on the 196-frame test split and on the test_long split of "
+                   "1960-frame sequences; the model never sees absolute time, so errors should match.", None),
+    }
+    for name, (help_text, description, split) in tables.items():
+        table = which.add_parser(name, help=help_text, description=description)
+        table.add_argument("--data", default="data/synthetic", metavar="DIR")
+        table.add_argument("--checkpoints", default=str(CHECKPOINTS), metavar="DIR")
+        if split:
+            table.add_argument("--split", default=split)
+        table.add_argument("--seeds", type=int, default=5)
+        table.add_argument("--max-clips", type=int, metavar="N", help="only the first N clips (quick looks)")
+        table.add_argument("--out", default=f"benchmarks/results/{name}", metavar="PREFIX",
+                           help="writes PREFIX.json and PREFIX.md")
+        table.set_defaults(run=run_table, table=name)
 
     speed = which.add_parser("speed", help="per-frame streaming latency and offline throughput on this machine")
     speed.add_argument("--checkpoints", default=str(CHECKPOINTS), metavar="DIR")
@@ -61,55 +71,82 @@ def _load(directory: Path, name: str):
     return load_checkpoint(path) if path.is_file() else (None, None)
 
 
-def _rows(directory: Path):
+def _cascade(directory: Path, body_name: str, hand_name: str | None, **kw):
+    """A Method of the body checkpoint `body_name` (cascaded with `hand_name`), or None
+    when one of them is missing."""
+    from tracker.evaluation import Method
+
+    body, info = _load(directory, body_name)
+    hand, hinfo = _load(directory, hand_name) if hand_name else (None, {})
+    if body is None or (hand_name and hand is None):
+        return None
+    return Method(body_name, body, hand, info.get("sample_steps", 10), hinfo.get("sample_steps", 10), **kw)
+
+
+def _table1_rows(directory: Path):
     """(label, Method or None when its checkpoints are missing)."""
     from tracker.evaluation import Method
 
-    body_s, info_s = _load(directory, "body-student")
-    hand_s, hinfo_s = _load(directory, "hand-student")
-    body_t, info_t = _load(directory, "body-teacher")
-    hand_t, hinfo_t = _load(directory, "hand-teacher")
-    per_frame, _ = _load(directory, "perframe-joint")
-
-    def rewind(body, info, hand, hinfo, **kw):
-        if body is None:
-            return None
-        return Method("", body, hand, info.get("sample_steps", 10), (hinfo or {}).get("sample_steps", 10), **kw)
-
+    student = _cascade(directory, "body-student", "hand-student")
     rows = [("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
-            ("Per-frame regression", None if per_frame is None else Method("per-frame", per_frame, None, 1, 1,
-                                                                            deterministic=True)),
-            ("REWIND (one-step student)", rewind(body_s, info_s, hand_s, hinfo_s)),
-            ("REWIND teacher (10 steps)", rewind(body_t, info_t, hand_t, hinfo_t))]
+            ("Per-frame regression", _cascade(directory, "perframe-joint", None, deterministic=True)),
+            ("REWIND (one-step student)", student),
+            ("REWIND teacher (10 steps)", _cascade(directory, "body-teacher", "hand-teacher"))]
     for prior, label in (("height", "+ Height"), ("shape", "+ Shape"), ("bones", "+ Bone lengths")):
-        body, info = _load(directory, f"body-student-{prior}")
-        rows.append((label, rewind(body, info, hand_s, hinfo_s, use_prior=True)))
-    exemplar = body_s is not None and body_s.config.prior == "exemplar"
+        rows.append((label, _cascade(directory, f"body-student-{prior}", "hand-student", use_prior=True)))
+    exemplar = student is not None and student.body.config.prior == "exemplar"
     rows.append((f"+ Exemplar (ground truth + {100 * EXEMPLAR_NOISE_M:.0f} cm noise)",
-                 rewind(body_s, info_s, hand_s, hinfo_s, use_prior=True, exemplar_noise_m=EXEMPLAR_NOISE_M)
+                 _cascade(directory, "body-student", "hand-student", use_prior=True, exemplar_noise_m=EXEMPLAR_NOISE_M)
                  if exemplar else None))
     rows.append(("+ Exemplar-dagger (ground truth)",
-                 rewind(body_s, info_s, hand_s, hinfo_s, use_prior=True) if exemplar else None))
+                 _cascade(directory, "body-student", "hand-student", use_prior=True) if exemplar else None))
     return rows
 
 
-def run_table1(args: argparse.Namespace) -> int:
+def _ablation_rows(directory: Path):
+    return [("No Diffusion (regression)", _cascade(directory, "body-nodiffusion", "hand-nodiffusion", deterministic=True)),
+            ("Joint Body-Hand (one model, distilled)", _cascade(directory, "joint-student", None)),
+            ("No Diffusion Distill. (one step, no teacher)", _cascade(directory, "body-onestep", "hand-onestep")),
+            ("REWIND (distilled one-step student)", _cascade(directory, "body-student", "hand-student")),
+            ("Multi-Step (10-step teacher)", _cascade(directory, "body-teacher", "hand-teacher"))]
+
+
+def _length_rows(directory: Path):
+    return [(f"{label}, {split}", _cascade(directory, f"body-{name}", f"hand-{name}"), split)
+            for name, label in (("student", "REWIND student"), ("teacher", "REWIND teacher"))
+            for split in ("test", "test_long")]
+
+
+TITLES = {"table1": "Table 1a (synthetic test split, mm)",
+          "ablation": "Table 2: ablations (synthetic test split, mm)",
+          "length": "Length generalisation (196 vs 1960 frames, mm)"}
+
+
+def run_table(args: argparse.Namespace) -> int:
     from tracker.evaluation import evaluate
 
-    if not (Path(args.data) / args.split).is_dir():
-        raise CommandError(f"--data {args.data}: no {args.split} split; build it with `rewind synth dataset`")
+    directory = Path(args.checkpoints)
+    if args.table == "length":
+        rows = _length_rows(directory)
+    else:
+        rows = [(label, method, args.split) for label, method in
+                (_table1_rows if args.table == "table1" else _ablation_rows)(directory)]
+    for split in {split for *_, split in rows}:
+        if not (Path(args.data) / split).is_dir():
+            raise CommandError(f"--data {args.data}: no {split} split; build it with `rewind synth dataset`")
     results = []
-    for label, method in _rows(Path(args.checkpoints)):
+    for label, method, split in rows:
         if method is None:
             results.append({"method": label, "missing": "no checkpoint"})
-            print(f"{label:45s} (no checkpoint)")
+            print(f"{label:50s} (no checkpoint)")
             continue
-        metrics = evaluate(method, args.data, args.split, args.seeds, args.max_clips)
+        metrics = evaluate(method, args.data, split, args.seeds, args.max_clips)
         results.append({"method": label, **{k: round(v, 2) for k, v in metrics.items()}})
-        print(f"{label:45s} " + "  ".join(f"{metrics[c]:8.1f}" for c in COLUMNS))
-    command = (f"rewind benchmark table1 --data {args.data} --checkpoints {_shown(args.checkpoints)} --split {args.split} "
-               f"--seeds {args.seeds}" + (f" --max-clips {args.max_clips}" if args.max_clips else ""))
-    _write(args.out, "Table 1a (synthetic test split, mm)", command, results)
+        print(f"{label:50s} " + "  ".join(f"{metrics[c]:8.1f}" for c in COLUMNS))
+    command = (f"rewind benchmark {args.table} --data {args.data} --checkpoints {_shown(args.checkpoints)}"
+               + (f" --split {args.split}" if args.table != "length" else "") + f" --seeds {args.seeds}"
+               + (f" --max-clips {args.max_clips}" if args.max_clips else ""))
+    _write(args.out, TITLES[args.table], command, results)
     return 0
 
 
@@ -144,12 +181,11 @@ def run_speed(args: argparse.Namespace) -> int:
     poses[:, 1, 0, 3] = 0.11
     results = {}
     for name in ("student", "teacher"):
-        body, info = _load(directory, f"body-{name}")
-        hand, hinfo = _load(directory, f"hand-{name}")
-        if body is None:
+        method = _cascade(directory, f"body-{name}", f"hand-{name}")
+        if method is None:
             results[name] = {"missing": "no checkpoint"}
             continue
-        tracker = Tracker(body, hand, rig, info.get("sample_steps", 10), (hinfo or {}).get("sample_steps", 10))
+        tracker = Tracker(method.body, method.hand, rig, method.body_steps, method.hand_steps)
         tracker.run(detections[:20], poses[:20])  # warm-up
         tracker.reset()
         latencies = []
@@ -165,7 +201,7 @@ def run_speed(args: argparse.Namespace) -> int:
         results[name] = {"streaming_ms_per_frame_median": round(latencies[len(latencies) // 2], 3),
                          "streaming_ms_per_frame_p90": round(latencies[int(0.9 * len(latencies))], 3),
                          "offline_frames_per_s": round(args.frames / offline, 1),
-                         "sample_steps": info.get("sample_steps", 10)}
+                         "sample_steps": method.body_steps}
         print(f"{name}: {results[name]}")
     if "streaming_ms_per_frame_median" in results.get("student", {}) and "streaming_ms_per_frame_median" in results.get("teacher", {}):
         results["teacher_over_student_latency"] = round(

@@ -88,10 +88,18 @@ def test_the_benchmarks_write_their_tables_with_the_command(workspace):
             "--split", "val", "--seeds", "2", "--out", str(prefix)]
     assert rewind_main(argv) == 0
     report = json.loads(prefix.with_suffix(".json").read_text())
-    rows = {r["method"]: r for r in report["rows"]}
+    rows = rows_table1 = {r["method"]: r for r in report["rows"]}
     assert rows["REWIND (one-step student)"]["seeds"] == 2 and rows["Triangulation (per-frame)"]["seeds"] == 1
     assert rows["+ Height"]["missing"] == "no checkpoint"
     assert "rewind benchmark table1" in report["command"] and "| Method |" in prefix.with_suffix(".md").read_text()
+    ablation = workspace / "ablation"
+    argv = ["benchmark", "ablation", "--data", str(workspace / "data"), "--checkpoints", str(checkpoints),
+            "--split", "val", "--seeds", "2", "--out", str(ablation)]
+    assert rewind_main(argv) == 0
+    rows = {r["method"]: r for r in json.loads(ablation.with_suffix(".json").read_text())["rows"]}
+    assert rows["REWIND (distilled one-step student)"]["mpjpe_body"] == pytest.approx(
+        rows_table1["REWIND (one-step student)"]["mpjpe_body"], abs=0.01)
+    assert rows["Multi-Step (10-step teacher)"]["missing"] == "no checkpoint"
     speed = workspace / "speed.json"
     assert rewind_main(["benchmark", "speed", "--checkpoints", str(checkpoints), "--frames", "20", "--out", str(speed)]) == 0
     assert json.loads(speed.read_text())["student"]["streaming_ms_per_frame_median"] > 0
