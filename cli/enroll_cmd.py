@@ -1,15 +1,11 @@
-"""`enroll`: photos of a person + their height -> an identity profile."""
+"""`enroll`: photos of a person + their height -> an identity profile in the store."""
 
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
-from cli.common import CommandError, add_body_model_flags, run_guarded
-
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".webp")
-HEIGHT_RANGE_M = (0.5, 2.5)
+from cli.common import CommandError, add_body_model_flags, print_json, run_guarded
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -19,43 +15,71 @@ def build_parser() -> argparse.ArgumentParser:
             "Enrol a person for identity-conditioned tracking. Fits one body shape and one pose per "
             "photo to the person's 2D whole-body keypoints and relative depth, constrained by the given "
             "height, and keeps 10 exemplar poses together with height, shape and bone lengths as a "
-            "profile in the profile store. Give 10 or more ordinary full-body photos in varied natural "
-            "poses. Per-photo keypoints and depth come from sidecar files beside each photo "
-            "(NAME.keypoints.json, NAME.depth.npy)."
+            "profile in the profile store. Give 10 or more full-body photos in varied natural poses "
+            "(with more, the 10 most different poses are kept; with fewer, all of them). "
+            "Per-photo keypoints and depth come from sidecar files beside each photo: "
+            "NAME.keypoints.json ([u, v, score] per keypoint, in the toolkit's 56 layout, COCO 17, "
+            "COCO-WholeBody 133 or Sapiens 308) and optionally NAME.depth.npy (relative depth, any "
+            "scale and shift). The focal length comes from the photo's EXIF, else a 28 mm-equivalent "
+            "lens is assumed. Photos are not kept unless --keep-photos."
         ),
-        epilog="Example: enroll --photos ./me --height 1.75 --name alex --json",
+        epilog="Example: enroll --photos ./me --height 1.75 --name alex --report me.png --json",
     )
     p.add_argument("--photos", required=True, metavar="DIR", help="folder of photos of one person (JPEG/PNG)")
     p.add_argument("--height", required=True, type=float, metavar="M", help="the person's standing height in metres")
     p.add_argument("--name", help="a label stored with the profile (the profile id is generated)")
-    p.add_argument("--store", metavar="DIR", help="profile store folder (default: ./profiles)")
+    p.add_argument("--store", metavar="DIR", help="profile store folder (default: $REWIND_PROFILE_STORE or ./profiles)")
+    p.add_argument("--keep-photos", action="store_true", help="store copies of the photos with the profile")
     p.add_argument("--report", metavar="PNG", help="also draw the fitted keypoints over each photo into this image")
+    p.add_argument("--iterations", type=int, default=3000, help="optimiser iterations of the fit (default 3000)")
     p.add_argument("--json", action="store_true", help="print one JSON object describing the new profile")
     add_body_model_flags(p)
     return p
 
 
-def photo_files(folder: str) -> list[Path]:
-    """The photos of `folder`, sorted; a clear error when there are none."""
-    root = Path(folder)
-    if not root.is_dir():
-        raise CommandError(f"--photos {folder}: not a folder")
-    photos = sorted(p for p in root.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
-    if not photos:
-        raise CommandError(f"--photos {folder}: no photos found (expected {', '.join(IMAGE_SUFFIXES)} files)")
-    return photos
-
-
 def run(args: argparse.Namespace) -> int:
-    lo, hi = HEIGHT_RANGE_M
-    if not lo <= args.height <= hi:
-        raise CommandError(f"--height {args.height}: expected a standing height in metres between {lo} and {hi}")
-    photos = photo_files(args.photos)
-    # The fitting stage is not in this release yet: stop before writing anything.
-    raise CommandError(
-        f"found {len(photos)} photos, but body fitting is not available in this version of the toolkit; "
-        "nothing was written"
-    )
+    from dataclasses import replace
+
+    from body.models import load_body_model
+    from enroll.enrol import check_height, enrol
+    from enroll.fit import FitConfig
+    from enroll.photos import PhotoError, photo_files
+    from enroll.store import ProfileStore, StoreError
+
+    check_height(args.height)
+    if args.iterations < 1:
+        raise CommandError(f"--iterations {args.iterations}: expected a positive number")
+    try:
+        photos = photo_files(args.photos)
+    except PhotoError as e:
+        raise CommandError(f"--photos {e}") from None
+    body = load_body_model(args.body_model, args.model_dir)
+    result = enrol(photos, args.height, body, replace(FitConfig(), iterations=args.iterations),
+                   progress=not args.json)
+    if args.report:
+        from enroll.report import draw_report
+
+        draw_report(result.photos, result.fit.projected.numpy(), args.report)
+    try:
+        profile = ProfileStore(args.store).add(result.identity, args.name, result.summary,
+                                               photos if args.keep_photos else None)
+    except StoreError as e:
+        raise CommandError(str(e)) from None
+    s = result.summary
+    if args.json:
+        print_json({"id": profile.id, "name": profile.name, "height_m": args.height,
+                    "num_exemplars": result.identity.num_exemplars,
+                    "exemplars": result.identity.exemplars.round(5).tolist(), **s})
+    else:
+        print(profile.id)
+        print(f"  {s['photos_used']} photos, {s['num_exemplars']} exemplar poses, mean 2D residual "
+              f"{s['mean_residual_px']:.1f} px, fitted height {s['fitted_height_m']:.3f} m "
+              f"(given {args.height:.3f} m), {s['seconds']:.0f} s")
+        for warning in s["warnings"]:
+            print(f"  warning: {warning}")
+        if args.report:
+            print(f"  report: {args.report}")
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:

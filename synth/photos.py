@@ -12,7 +12,8 @@ With sidecars, each photo also gets what enrolment reads from an external estima
 `NAME.keypoints.json` ({"format": "rewind.photo-keypoints/1", "names": [56],
 "keypoints": 56 x [u, v, score]}: the true keypoints plus Gaussian pixel noise, score 0
 for keypoints hidden by the body) and `NAME.depth.npy` (float32 H x W, the person's
-depth up to an unknown scale and shift, NaN off the person).
+depth along the optical axis under a random scale and shift, NaN off the person).
+The JPEGs carry the camera's focal length in their EXIF, as a phone's photos do.
 """
 
 from __future__ import annotations
@@ -71,17 +72,44 @@ def photo_camera(keypoints: np.ndarray, rng: np.random.Generator, config: PhotoC
     return camera, pose
 
 
+def relative_depth(camera: PinholeCamera, view, rng: np.random.Generator) -> np.ndarray:
+    """What a monocular depth estimator gives: the body's depth along the optical axis
+    under an unknown scale and shift, NaN off the body."""
+    v, u = np.mgrid[:camera.height, :camera.width]
+    along_axis = view.depth / np.sqrt(1 + ((u - camera.cx) / camera.fx) ** 2 + ((v - camera.cy) / camera.fy) ** 2)
+    scale, shift = rng.uniform(0.5, 2.0), rng.uniform(-1.0, 1.0)
+    return np.where(view.body_mask, scale * along_axis + shift, np.nan).astype(np.float32)
+
+
+def write_jpeg(path: Path, image: np.ndarray, focal_px: float, quality: int) -> None:
+    """An RGB photo as a camera would save it: a JPEG whose EXIF gives the focal length
+    (a 4 mm lens on a sensor of the matching pixel pitch, and its 35 mm equivalent)."""
+    from PIL import Image
+
+    from body.cameras.pinhole import FULL_FRAME_DIAGONAL_MM
+
+    picture = Image.fromarray(image)
+    exif = picture.getexif()
+    camera = exif.get_ifd(0x8769)
+    lens_mm = 4.0
+    camera[0x920A] = lens_mm  # FocalLength
+    camera[0xA20E] = focal_px / lens_mm * 10.0  # FocalPlaneXResolution, pixels per cm
+    camera[0xA20F] = focal_px / lens_mm * 10.0
+    camera[0xA210] = 3  # FocalPlaneResolutionUnit: cm
+    camera[0xA405] = round(focal_px * FULL_FRAME_DIAGONAL_MM / math.hypot(*picture.size))  # FocalLengthIn35mmFilm
+    picture.save(path, quality=quality, exif=exif)
+
+
 def write_photos(body, identity: SyntheticIdentity, out: str | Path, sidecars: bool = False, noise_px: float = 0.0,
                  config: PhotoConfig = PhotoConfig()) -> Path:
     """Render the identity's exemplar poses as enrolment photos into `out`."""
-    import cv2
-
     from synth.render import Appearance, BodySurface, Scene, render_view
     from synth.visibility import keypoint_occlusion
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     rng = stream(identity.seed, "exemplars", 1)
+    sidecar_rng = stream(identity.seed, "exemplars", 2)  # sidecars leave the photos unchanged
     poses = identity.exemplar_poses(body)
     with torch.no_grad():
         posed = body(identity.shape_tensor(), torch.as_tensor(poses.rotations, dtype=torch.float32),
@@ -98,17 +126,16 @@ def write_photos(body, identity: SyntheticIdentity, out: str | Path, sidecars: b
         in_view, occluded = keypoint_occlusion(camera, pose, kp, view.depth)
         visible = in_view & ~occluded
         name = f"photo-{k:02d}"
-        cv2.imwrite(str(out / f"{name}.jpg"), view.image[..., ::-1], [cv2.IMWRITE_JPEG_QUALITY, config.jpeg_quality])
+        write_jpeg(out / f"{name}.jpg", view.image, camera.fx, config.jpeg_quality)
         if sidecars:
-            noisy = uv + rng.normal(scale=noise_px, size=uv.shape)
+            noisy = uv + sidecar_rng.normal(scale=noise_px, size=uv.shape)
             scores = np.where(visible, 0.9, 0.0)
             (out / f"{name}.keypoints.json").write_text(json.dumps({
                 "format": PHOTO_KEYPOINTS_FORMAT,
                 "names": list(skeleton.KEYPOINT_NAMES),
                 "keypoints": np.round(np.concatenate([noisy, scores[:, None]], axis=1), 3).tolist(),
             }))
-            depth = np.where(view.body_mask, view.depth, np.nan).astype(np.float32)
-            np.save(out / f"{name}.depth.npy", depth)
+            np.save(out / f"{name}.depth.npy", relative_depth(camera, view, sidecar_rng))
         records.append({
             "file": f"{name}.jpg",
             "camera": {**camera.to_dict(), "T_world_cam": pose.round(6).tolist()},

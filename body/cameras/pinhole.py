@@ -12,6 +12,9 @@ import torch
 from body.cameras._fields import FieldReader, build
 from body.cameras.base import CameraModel, as_float, check_image_size
 
+# the diagonal of a 36 x 24 mm frame, to which "35 mm equivalent" focal lengths refer
+FULL_FRAME_DIAGONAL_MM = math.hypot(36.0, 24.0)
+
 
 @dataclass(frozen=True)
 class PinholeCamera(CameraModel):

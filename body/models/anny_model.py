@@ -51,6 +51,7 @@ _FINGER_JOINT = {"mcp": 1, "pip": 2, "dip": 3}
 # Vertices within this distance of the lowest (highest) point of the template stand in
 # for the whole mesh when placing it on the floor (measuring its height).
 _SOLE_MARGIN_M = 0.01
+_MAX_SUBSETS = 8
 _CROWN_MARGIN_M = 0.01
 
 
@@ -105,6 +106,7 @@ class AnnyBody(BodyModel):
         for p in self.anny.parameters():
             p.requires_grad_(False)
         self.joint_names = tuple(self.anny.bone_labels)
+        self._subsets: dict = {}
         self._no_local_changes = torch.zeros(1, 0)
         self.register_buffer("_faces", self.anny.get_triangular_faces().long(), persistent=False)
 
@@ -167,7 +169,8 @@ class AnnyBody(BodyModel):
             proportions=0.2 + 0.6 * u[4],
         )
 
-    def forward(self, shape, pose=None, translation=None, *, with_vertices=True, with_soles=False) -> BodyOutput:
+    def forward(self, shape, pose=None, translation=None, *, with_vertices=True, vertex_ids=None,
+                with_soles=False) -> BodyOutput:
         """See `BodyModel.forward`; `with_soles` adds each foot's lowest sole height."""
         coeffs = self._shape_coeffs(shape)
         rest_bones = self._rest_bones(coeffs)
@@ -188,7 +191,10 @@ class AnnyBody(BodyModel):
         offset[:, 2] = -soles[..., 2].amin(dim=1)
         if translation is not None:
             offset = offset + translation
-        if with_vertices:
+        if with_vertices and vertex_ids is not None:
+            vertices = self._skin(self._rest_vertices(coeffs, vertex_ids), transforms, vertex_ids) + offset[:, None]
+            tips = self._skin(rest_landmarks[:, self._tips], transforms, self._landmarks[self._tips])
+        elif with_vertices:
             vertices = self._skin(self._rest_vertices(coeffs), transforms)
             tips = vertices[:, self._landmarks[self._tips]]
             vertices = vertices + offset[:, None]
@@ -247,11 +253,24 @@ class AnnyBody(BodyModel):
             rotations = torch.cat([eye, rotations[:, 1:]], dim=1)
         return roma.Rigid(rotations, heads).to_homogeneous()
 
+    def _subset(self, ids: torch.Tensor | None):
+        """Template, blendshapes and skinning weights of the vertices `ids` (all when
+        None). Gathering from the (K, V, 3) blendshapes is slower than the rest of a
+        forward pass, so the few subsets in use (landmarks, fitting points) are kept."""
+        a = self.anny
+        if ids is None:
+            return a.template_vertices, a.blendshapes, a.dense_vertex_bone_weights
+        key = (ids.device, ids.cpu().numpy().tobytes())
+        if key not in self._subsets:
+            if len(self._subsets) >= _MAX_SUBSETS:
+                self._subsets.pop(next(iter(self._subsets)))
+            self._subsets[key] = (a.template_vertices[ids], a.blendshapes[:, ids].contiguous(),
+                                  a.dense_vertex_bone_weights[ids])
+        return self._subsets[key]
+
     def _rest_vertices(self, coeffs: torch.Tensor, ids: torch.Tensor | None = None) -> torch.Tensor:
         """(B, K) -> (B, V, 3) rest-shape vertices, all of them or `ids`."""
-        a = self.anny
-        template, blend = (a.template_vertices, a.blendshapes) if ids is None else (
-            a.template_vertices[ids], a.blendshapes[:, ids])
+        template, blend, _ = self._subset(ids)
         return template[None] + torch.einsum("ba,avd->bvd", coeffs, blend)
 
     def _kinematics(self, rest_bones: torch.Tensor, pose: torch.Tensor):
@@ -267,8 +286,7 @@ class AnnyBody(BodyModel):
 
     def _skin(self, rest_vertices: torch.Tensor, transforms: torch.Tensor, ids: torch.Tensor | None = None):
         """Linear blend skinning of (B, V, 3) rest vertices (all of them, or `ids`)."""
-        weights = self.anny.dense_vertex_bone_weights
-        blend = torch.einsum("nj,bjik->bnik", weights if ids is None else weights[ids], transforms[..., :3, :])
+        blend = torch.einsum("nj,bjik->bnik", self._subset(ids)[2], transforms[..., :3, :])
         v = rest_vertices.expand(transforms.shape[0], -1, -1)
         return (blend[..., :3] * v[..., None, :]).sum(-1) + blend[..., 3]
 

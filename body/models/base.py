@@ -66,10 +66,12 @@ class BodyModel(torch.nn.Module, ABC):
         translation: torch.Tensor | None = None,
         *,
         with_vertices: bool = True,
+        vertex_ids: torch.Tensor | None = None,
     ) -> BodyOutput:
         """(B, S), (B, J, 3, 3), (B, 3) -> keypoints (B, 56, 3) and vertices (B, V, 3).
 
-        `with_vertices=False` takes the fast joints-only path where the model has one.
+        `with_vertices=False` takes the fast joints-only path where the model has one;
+        `vertex_ids (V',)` returns only those vertices (cheaper where the model allows).
         A batch of one broadcasts against the other inputs.
         """
 

@@ -136,6 +136,7 @@ class SmplxBody(BodyModel):
         translation: torch.Tensor | None = None,
         *,
         with_vertices: bool = True,
+        vertex_ids: torch.Tensor | None = None,
     ) -> BodyOutput:
         """(B, S), (B, 55, 3, 3), (B, 3) -> keypoints (B, 56, 3), vertices (B, V, 3).
 
@@ -165,4 +166,6 @@ class SmplxBody(BodyModel):
             offset = offset + translation.expand(batch, -1)[:, None]
         keypoints = self._place(out.joints[:, self.keypoint_index], offset)
         vertices = self._place(out.vertices, offset) if with_vertices else None
+        if vertices is not None and vertex_ids is not None:
+            vertices = vertices[:, vertex_ids]
         return BodyOutput(keypoints=keypoints, vertices=vertices)

@@ -1,0 +1,1 @@
+"""Enrolment: photos of a person and their height -> an identity profile."""

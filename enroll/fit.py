@@ -1,0 +1,298 @@
+"""The enrolment fit: one body shape shared by all photos of a person, and per photo a
+pose, orientation and camera placement, from 2D keypoints, relative depth, the
+regulariser and the given height (paper Sec. 3.4):
+
+    L_opt = L_2D + 100 L_depth + 300 L_reg + 1 L_height
+
+Units (ours; they make the paper's weights balance):
+- L_2D: per photo, the score-weighted sum over keypoints of the Geman-McClure robust
+  squared reprojection error in pixels; mean over photos.
+- L_depth: per photo, the Geman-McClure robust squared difference in cm between the
+  fitted depth of visible surface points and the estimated relative depth there, after
+  solving that photo's scale and shift (`_depth_alignment`); mean over points and photos.
+- L_reg: squared deviations from the mean parameters of the training identities in
+  units of their spread (`enroll.body_prior`): mean over the pose parameters of each
+  photo (mean over photos) plus mean over the shape parameters other than height
+  (height is L_height's).
+- L_height: (fitted standing height - given height)^2 in mm^2.
+
+Geometry: the body stands in a Z-up world; each photo's camera looks along +Y with its
+own pitch (no roll), and a free translation. The root rotation is a free heading times a
+regularised tilt, so the camera pitch and the body's lean share the image's tilt.
+Optimised with AdamW (weight decay 0: decay would pull the camera onto the body),
+3000 iterations, learning rate 5e-3 decayed by 0.023% per iteration.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+import roma
+import torch
+
+from body import skeleton
+from enroll.body_prior import BodyPrior, yaw_matrix
+from enroll.photos import Photo
+
+# world -> camera for a level camera looking along +Y: x right, y down, z forward
+_LEVEL = torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+
+
+@dataclass(frozen=True)
+class FitConfig:
+    iterations: int = 3000
+    learning_rate: float = 5e-3
+    lr_decay: float = 0.00023  # per iteration
+    w_2d: float = 1.0
+    w_depth: float = 100.0
+    w_reg: float = 300.0
+    w_height: float = 1.0
+    robust_sigma_px: float = 40.0  # Geman-McClure scale of L_2D
+    depth_sigma_cm: float = 10.0  # ... and of L_depth
+    alignment_sigma_cm: float = 3.0  # outlier scale when aligning a photo's depth estimate
+    depth_from: float = 0.2  # share of the iterations fitted without L_depth: the scale and
+    # shift of a photo's depth are only meaningful once the body is on the person
+    surface_points: int = 800  # mesh vertices that carry L_depth
+    visibility_every: int = 100  # iterations between updates of their visibility and of
+    # each photo's depth scale and shift (held fixed in between)
+    visibility_cell_px: float = 6.0
+    visibility_tolerance_m: float = 0.03
+    pitch_std_rad: float = 0.35  # camera pitch spread in L_reg
+    seed: int = 0
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+@dataclass(frozen=True)
+class FitResult:
+    shape: torch.Tensor  # (1, S)
+    rotations: torch.Tensor  # (N, J, 3, 3) world pose per photo, root = heading x tilt
+    keypoints: torch.Tensor  # (N, 56, 3) world, the rest pose's floor at z = 0
+    projected: torch.Tensor  # (N, 56, 2) fitted keypoints in each photo, pixels
+    residual_px: np.ndarray  # (N,) score-weighted mean 2D error per photo
+    height_m: float  # fitted standing height
+    losses: dict[str, float]  # final loss terms
+
+
+def _geman_mcclure(squared: torch.Tensor, sigma: float) -> torch.Tensor:
+    return squared * sigma**2 / (squared + sigma**2)
+
+
+def _pitch_matrix(angle: torch.Tensor) -> torch.Tensor:
+    """(N,) -> (N, 3, 3) rotation about the camera's x axis."""
+    c, s = torch.cos(angle), torch.sin(angle)
+    zero, one = torch.zeros_like(angle), torch.ones_like(angle)
+    return torch.stack([one, zero, zero, zero, c, -s, zero, s, c], dim=-1).unflatten(-1, (3, 3))
+
+
+class _Problem(torch.nn.Module):
+    """The parameters of one person's fit and the world -> image mapping."""
+
+    def __init__(self, body, photos: list[Photo], prior: BodyPrior, height_m: float) -> None:
+        super().__init__()
+        t = prior.tensors()
+        n, j = len(photos), body.num_joints
+        self.body = body
+        self.register_buffer("pose_mean", t["pose_mean"])
+        self.register_buffer("pose_std", t["pose_std"])
+        self.register_buffer("shape_mean", t["shape_mean"])
+        shape_std = t["shape_std"].clone()
+        shape_std[body.shape_names.index(body.height_parameter)] = float("inf")  # L_height's
+        self.register_buffer("shape_std", shape_std)
+        start = body.shape_for_height(height_m, t["shape_mean"][None])
+        self.shape = torch.nn.Parameter(start.clone())
+        self.pose = torch.nn.Parameter(t["pose_mean"].expand(n, j, 3).clone())  # row 0: root tilt
+        self.heading = torch.nn.Parameter(torch.zeros(n))
+        self.pitch = torch.nn.Parameter(torch.zeros(n))
+        self.translation = torch.nn.Parameter(torch.zeros(n, 3))
+        intrinsics = torch.tensor([p.intrinsics for p in photos], dtype=torch.float32)
+        self.register_buffer("focal", intrinsics[:, :2])
+        self.register_buffer("centre", intrinsics[:, 2:])
+
+    def rotations(self) -> torch.Tensor:
+        """(N, J, 3, 3) world pose."""
+        r = roma.rotvec_to_rotmat(self.pose)
+        root = yaw_matrix(self.heading) @ r[:, 0]
+        return torch.cat([root[:, None], r[:, 1:]], dim=1)
+
+    def world_to_camera(self) -> torch.Tensor:
+        return _pitch_matrix(self.pitch) @ _LEVEL
+
+    def to_camera(self, points: torch.Tensor) -> torch.Tensor:
+        """(N, P, 3) world -> camera."""
+        return points @ self.world_to_camera().transpose(1, 2) + self.translation[:, None]
+
+    def project(self, camera_points: torch.Tensor) -> torch.Tensor:
+        z = camera_points[..., 2:].clamp(min=0.05)
+        return camera_points[..., :2] / z * self.focal[:, None] + self.centre[:, None]
+
+    def regulariser(self, pitch_std: float) -> torch.Tensor:
+        pose = ((self.pose - self.pose_mean) / self.pose_std).square().mean(dim=(1, 2))
+        pitch = (self.pitch / pitch_std).square()
+        shape = ((self.shape - self.shape_mean) / self.shape_std).square()
+        finite = torch.isfinite(self.shape_std)
+        return (pose + pitch / self.pose.shape[1]).mean() + shape[:, finite].mean()
+
+
+def _initial_placement(problem: _Problem, photos: list[Photo], keypoints_world: torch.Tensor) -> None:
+    """Heading (facing the camera or away, from the 2D left-right order), then the
+    translation that puts the body's scored keypoints onto their 2D centroid at the
+    depth their spread implies."""
+    i = skeleton.INDEX
+    observed = torch.tensor(np.stack([p.keypoints for p in photos]), dtype=torch.float32)
+    left = observed[:, [i["left_shoulder"], i["left_hip"]], 0].sum(1)
+    right = observed[:, [i["right_shoulder"], i["right_hip"]], 0].sum(1)
+    with torch.no_grad():
+        problem.heading.copy_(torch.where(left >= right, 0.0, math.pi))
+        world = keypoints_world @ yaw_matrix(problem.heading).transpose(1, 2)
+        cam = world @ problem.world_to_camera().transpose(1, 2)
+        w = (observed[..., 2] > 0).float()[..., None]
+        uv = observed[..., :2]
+        centre_2d = (uv * w).sum(1) / w.sum(1)
+        centre_3d = (cam * w).sum(1) / w.sum(1)
+        spread_2d = (((uv - centre_2d[:, None]) ** 2).sum(-1, keepdim=True) * w).sum(1) / w.sum(1)
+        spread_3d = (((cam[..., :2] - centre_3d[:, None, :2]) ** 2).sum(-1, keepdim=True) * w).sum(1) / w.sum(1)
+        depth = problem.focal[:, :1] * (spread_3d / spread_2d).sqrt()
+        xy = (centre_2d - problem.centre) * depth / problem.focal - centre_3d[:, :2]
+        problem.translation.copy_(torch.cat([xy, depth - centre_3d[:, 2:]], dim=1))
+
+
+def _visible(problem: _Problem, shape, rotations, surface_ids, config: FitConfig, sizes) -> torch.Tensor:
+    """(N, P) which surface points face the camera: within a tolerance of the nearest
+    mesh point that projects into the same image cell."""
+    with torch.no_grad():
+        out = problem.body(shape, rotations, with_vertices=True)
+        cam = problem.to_camera(out.vertices)
+        uv = problem.project(cam)
+        n = cam.shape[0]
+        width, height = (int(math.ceil(s / config.visibility_cell_px)) + 1 for s in sizes)
+        cells = (uv / config.visibility_cell_px).round().long()
+        cells[..., 0].clamp_(0, width - 1)
+        cells[..., 1].clamp_(0, height - 1)
+        flat = cells[..., 1] * width + cells[..., 0]
+        nearest = torch.full((n, width * height), float("inf"))
+        nearest.scatter_reduce_(1, flat, cam[..., 2], reduce="amin")
+        near = nearest.gather(1, flat[:, surface_ids])
+        return cam[:, surface_ids, 2] <= near + config.visibility_tolerance_m
+
+
+def _depth_stack(photos: list[Photo]) -> torch.Tensor:
+    """(N, H, W) every photo's estimated depth, NaN where unknown (or no depth map)."""
+    height, width = max(p.height for p in photos), max(p.width for p in photos)
+    stack = torch.full((len(photos), height, width), float("nan"))
+    for k, photo in enumerate(photos):
+        if photo.depth is not None:
+            stack[k, :photo.height, :photo.width] = torch.as_tensor(photo.depth)
+    return stack
+
+
+def _sample_depth(stack: torch.Tensor, uv: torch.Tensor) -> torch.Tensor:
+    """(N, H, W) depth maps, (N, P, 2) pixels -> (N, P) depth there (NaN outside)."""
+    n, h, w = stack.shape
+    u, v = uv[..., 0].round().long(), uv[..., 1].round().long()
+    inside = (u >= 0) & (u < w) & (v >= 0) & (v < h)
+    values = stack[torch.arange(n)[:, None], v.clamp(0, h - 1), u.clamp(0, w - 1)]
+    return torch.where(inside, values, float("nan"))
+
+
+def _depth_alignment(z: torch.Tensor, estimate: torch.Tensor, mask: torch.Tensor,
+                     sigma_cm: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Per photo, the scale and shift that take the estimated relative depth (N, P) onto
+    the fitted depth z (N, P), as a reduced-major-axis line (matching spreads, so that a
+    poor first fit does not shrink the scale and flatten the body towards a plane),
+    reweighted once so that points across a depth edge (an arm sampled on the torso
+    behind it) do not bend it."""
+    d = torch.where(mask, estimate, 0.0)
+    w = mask.float()
+    for _ in range(2):
+        total = w.sum(1).clamp(min=1e-9)
+        mean_d, mean_z = (w * d).sum(1) / total, (w * z).sum(1) / total
+        std_d = ((w * (d - mean_d[:, None]) ** 2).sum(1) / total).sqrt().clamp(min=1e-9)
+        std_z = ((w * (z - mean_z[:, None]) ** 2).sum(1) / total).sqrt()
+        scale = std_z / std_d
+        shift = mean_z - scale * mean_d
+        r = (scale[:, None] * d + shift[:, None] - z) * 100.0
+        w = mask.float() / (1 + (r / sigma_cm) ** 2) ** 2
+    return scale, shift
+
+
+def _depth_loss(z: torch.Tensor, estimate: torch.Tensor, mask: torch.Tensor, scale: torch.Tensor,
+                shift: torch.Tensor, sigma_cm: float) -> torch.Tensor:
+    """Robust squared cm between the fitted depth z (N, P) and the aligned estimate;
+    mean over points, then over the photos with enough of them."""
+    m = mask.float()
+    count = m.sum(1)
+    usable = count >= 10
+    if not usable.any():
+        return z.new_zeros(())
+    residual = (scale[:, None] * torch.where(mask, estimate, 0.0) + shift[:, None] - z) * 100.0
+    per_photo = (_geman_mcclure(residual.square(), sigma_cm) * m).sum(1) / count.clamp(min=1)
+    return per_photo[usable].mean()
+
+
+def fit_photos(body, photos: list[Photo], height_m: float, prior: BodyPrior | None = None,
+               config: FitConfig = FitConfig(), progress: bool = True) -> FitResult:
+    """Fit one person to their photos."""
+    from tqdm import tqdm
+
+    torch.manual_seed(config.seed)
+    prior = prior or BodyPrior.for_body(body)
+    problem = _Problem(body, photos, prior, height_m)
+    with torch.no_grad():
+        _initial_placement(problem, photos, body(problem.shape, problem.rotations(), with_vertices=False).keypoints)
+    observed = torch.tensor(np.stack([p.keypoints for p in photos]), dtype=torch.float32)
+    scores = observed[..., 2]
+    with_depth = any(p.depth is not None for p in photos)
+    depth_maps = _depth_stack(photos) if with_depth else None
+    generator = torch.Generator().manual_seed(config.seed)
+    num_vertices = body.rest_vertices(problem.shape.detach()).shape[1] if with_depth else 0
+    surface = torch.randperm(num_vertices, generator=generator)[:config.surface_points] if with_depth else None
+    sizes = (max(p.width for p in photos), max(p.height for p in photos))
+
+    parameters = [problem.shape, problem.pose, problem.heading, problem.pitch, problem.translation]
+    optimiser = torch.optim.AdamW(parameters, lr=config.learning_rate, weight_decay=0.0)
+    schedule = torch.optim.lr_scheduler.ExponentialLR(optimiser, gamma=1.0 - config.lr_decay)
+    visible = None
+    bar = tqdm(range(config.iterations), desc="fitting", disable=not progress, leave=False)
+    for step in bar:
+        rotations = problem.rotations()
+        use_depth = with_depth and step >= config.depth_from * config.iterations
+        realign = use_depth and (visible is None or step % config.visibility_every == 0)
+        if realign:
+            visible = _visible(problem, problem.shape.detach(), rotations.detach(), surface, config, sizes)
+        out = body(problem.shape, rotations, with_vertices=use_depth, vertex_ids=surface)
+        uv = problem.project(problem.to_camera(out.keypoints))
+        error = _geman_mcclure((uv - observed[..., :2]).square().sum(-1), config.robust_sigma_px)
+        terms = {"2d": config.w_2d * (error * scores).sum(1).mean()}
+        if use_depth:
+            points = problem.to_camera(out.vertices)
+            estimate = _sample_depth(depth_maps, problem.project(points).detach())
+            known = torch.isfinite(estimate) & visible
+            if realign:
+                alignment = _depth_alignment(points[..., 2].detach(), estimate, known, config.alignment_sigma_cm)
+            terms["depth"] = config.w_depth * _depth_loss(points[..., 2], estimate, known, *alignment,
+                                                          config.depth_sigma_cm)
+        terms["reg"] = config.w_reg * problem.regulariser(config.pitch_std_rad)
+        fitted_height = body.standing_height(problem.shape)[0]
+        terms["height"] = config.w_height * ((fitted_height - height_m) * 1000.0).square()
+        total = sum(terms.values())
+        optimiser.zero_grad()
+        total.backward()
+        optimiser.step()
+        schedule.step()
+        if step % 50 == 0:
+            bar.set_postfix(loss=f"{float(total.detach()):.1f}")
+
+    with torch.no_grad():
+        rotations = problem.rotations()
+        keypoints = body(problem.shape, rotations, with_vertices=False).keypoints
+        projected = problem.project(problem.to_camera(keypoints))
+        distance = (projected - observed[..., :2]).norm(dim=-1)
+        residual = ((distance * scores).sum(1) / scores.sum(1).clamp(min=1e-6)).numpy()
+        height = float(body.standing_height(problem.shape)[0])
+    return FitResult(problem.shape.detach().clone(), rotations, keypoints, projected, residual, height,
+                     {k: float(v) for k, v in terms.items()})
+

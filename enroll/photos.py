@@ -1,0 +1,168 @@
+"""Reading one person's enrolment photos: the image (to check it and learn its size and
+focal length), and per photo the 2D keypoints and optional relative depth that an
+external estimator left beside it as sidecar files:
+
+- `NAME.keypoints.json`: `{"keypoints": [[u, v, score], ...]}` (or a flat list of 3K
+  numbers) in any layout of `enroll.layouts`, detected from the count or given as
+  `"layout"`; a list of people under `"people"` (the largest is used); or a COCO(-
+  WholeBody) annotation with `keypoints`, `foot_kpts`, `face_kpts`, `lefthand_kpts`,
+  `righthand_kpts`.
+- `NAME.depth.npy`: (H, W) relative depth of any scale and shift; NaN or inf off the
+  person (the foreground is optional).
+
+Intrinsics come from the EXIF focal length (FocalLength with FocalPlaneXResolution, or
+FocalLengthIn35mmFilm); without EXIF, a 35 mm-equivalent focal length of
+`DEFAULT_FOCAL_35MM` (a typical phone camera) is assumed.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from body.cameras.pinhole import FULL_FRAME_DIAGONAL_MM
+from enroll.layouts import LayoutError, detect_layout
+
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".webp")
+DEFAULT_FOCAL_35MM = 28.0
+MIN_KEYPOINTS = 6  # scored keypoints a photo needs to constrain a pose
+# EXIF tags
+_FOCAL_LENGTH, _FOCAL_35MM, _PLANE_X_RES, _PLANE_UNIT = 0x920A, 0xA405, 0xA20E, 0xA210
+_UNIT_MM = {2: 25.4, 3: 10.0, 4: 1.0, 5: 0.001}  # inch, cm, mm, um
+
+
+class PhotoError(ValueError):
+    """A photo (or its sidecar) that enrolment cannot use; the message names the file."""
+
+
+@dataclass(frozen=True)
+class Photo:
+    path: Path
+    width: int
+    height: int
+    focal_px: float
+    focal_source: str  # "exif" or "default"
+    keypoints: np.ndarray  # (56, 3) u, v (pixels), score in [0, 1]
+    depth: np.ndarray | None  # (H, W) float32, NaN where unknown
+
+    @property
+    def intrinsics(self) -> tuple[float, float, float, float]:
+        """fx, fy, cx, cy."""
+        return self.focal_px, self.focal_px, (self.width - 1) / 2, (self.height - 1) / 2
+
+
+def photo_files(folder: str | Path) -> list[Path]:
+    """The photos of `folder`, sorted by name."""
+    root = Path(folder)
+    if not root.is_dir():
+        raise PhotoError(f"{folder}: not a folder")
+    photos = sorted(p for p in root.iterdir() if p.is_file() and p.suffix.lower() in IMAGE_SUFFIXES)
+    if not photos:
+        raise PhotoError(f"{folder}: no photos found (expected {', '.join(IMAGE_SUFFIXES)} files)")
+    return photos
+
+
+def focal_from_exif(exif, width: int, height: int) -> float | None:
+    """Focal length in pixels from EXIF, or None."""
+    sub = exif.get_ifd(0x8769) if hasattr(exif, "get_ifd") else {}
+    tags = {**dict(exif), **dict(sub)}
+    focal, res, unit = tags.get(_FOCAL_LENGTH), tags.get(_PLANE_X_RES), tags.get(_PLANE_UNIT, 2)
+    if focal and res and unit in _UNIT_MM and float(focal) > 0 and float(res) > 0:
+        return float(focal) * float(res) / _UNIT_MM[unit]
+    f35 = tags.get(_FOCAL_35MM)
+    if f35 and float(f35) > 0:
+        return float(f35) * math.hypot(width, height) / FULL_FRAME_DIAGONAL_MM
+    return None
+
+
+def read_image_info(path: Path) -> tuple[int, int, float | None]:
+    """Width, height and EXIF focal length (px) of an image; PhotoError if unreadable."""
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(path) as image:
+            image.verify()  # checks the whole file, not just the header
+        with Image.open(path) as image:
+            image.load()
+            width, height = image.size
+            return width, height, focal_from_exif(image.getexif(), width, height)
+    except (UnidentifiedImageError, OSError, SyntaxError) as e:
+        raise PhotoError(f"{path.name}: not a readable image ({e})") from None
+
+
+def _people(data) -> list:
+    if isinstance(data, list) and data and isinstance(data[0], dict):
+        return data
+    if isinstance(data, dict) and isinstance(data.get("people"), list):
+        return data["people"]
+    return [data]
+
+
+def _points(person, where: str) -> tuple[np.ndarray, str | None]:
+    if not isinstance(person, dict) or "keypoints" not in person:
+        raise PhotoError(f"{where}: expected an object with \"keypoints\"")
+    parts = [person["keypoints"]] + [person[k] for k in ("foot_kpts", "face_kpts", "lefthand_kpts", "righthand_kpts")
+                                     if k in person]
+    try:
+        points = np.concatenate([np.asarray(p, dtype=np.float64).reshape(-1, 3) for p in parts])
+    except (ValueError, TypeError):
+        raise PhotoError(f"{where}: keypoints must be [u, v, score] triples") from None
+    return np.nan_to_num(points, nan=0.0), person.get("layout")
+
+
+def read_keypoints(path: Path) -> np.ndarray:
+    """(56, 3) from a keypoint sidecar, in the toolkit's layout."""
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as e:
+        raise PhotoError(f"{path.name}: not a readable keypoint file ({e})") from None
+    candidates = []
+    for person in _people(data):
+        points, layout = _points(person, path.name)
+        try:
+            mapped = detect_layout(len(points), layout).to_rewind(points)
+        except LayoutError as e:
+            raise PhotoError(f"{path.name}: {e}") from None
+        scored = points[points[:, 2] > 0, :2]
+        extent = float(np.ptp(scored, axis=0).prod()) if len(scored) > 1 else 0.0
+        candidates.append((extent, mapped))
+    keypoints = max(candidates, key=lambda c: c[0])[1]
+    keypoints[:, 2] = np.clip(keypoints[:, 2], 0.0, 1.0)
+    if (keypoints[:, 2] > 0).sum() < MIN_KEYPOINTS:
+        raise PhotoError(f"{path.name}: fewer than {MIN_KEYPOINTS} keypoints with a score; no person to fit")
+    return keypoints
+
+
+def read_depth(path: Path, width: int, height: int) -> np.ndarray:
+    try:
+        depth = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as e:
+        raise PhotoError(f"{path.name}: not a readable .npy depth map ({e})") from None
+    if depth.shape != (height, width):
+        raise PhotoError(f"{path.name}: depth map is {depth.shape}, the photo is {(height, width)}")
+    depth = depth.astype(np.float32)
+    depth[~np.isfinite(depth)] = np.nan
+    if np.isnan(depth).all() or np.nanstd(depth) == 0:
+        raise PhotoError(f"{path.name}: depth map has no usable values")
+    return depth
+
+
+def load_photo(path: str | Path) -> Photo:
+    """One photo with its sidecars; PhotoError naming the file when it cannot be used."""
+    path = Path(path)
+    width, height, focal = read_image_info(path)
+    stem = path.with_suffix("")
+    keypoint_file = stem.with_name(stem.name + ".keypoints.json")
+    if not keypoint_file.is_file():
+        raise PhotoError(f"{path.name}: no keypoints; put {keypoint_file.name} beside it (2D whole-body keypoints "
+                         f"from a pose estimator, see `enroll --help`)")
+    keypoints = read_keypoints(keypoint_file)
+    depth_file = stem.with_name(stem.name + ".depth.npy")
+    depth = read_depth(depth_file, width, height) if depth_file.is_file() else None
+    source = "exif" if focal else "default"
+    focal = focal or DEFAULT_FOCAL_35MM * math.hypot(width, height) / FULL_FRAME_DIAGONAL_MM
+    return Photo(path, width, height, focal, source, keypoints, depth)
