@@ -78,8 +78,13 @@ def add_parser(sub) -> None:
     )
     track.add_argument("clip", metavar="CLIP_DIR")
     track.add_argument("--out", required=True, metavar="RESULT.json")
-    track.add_argument("--profile", metavar="PROFILE.json",
-                       help="an identity prior (rewind.identity/1), or a keypoint file holding one (a clip's gt.json)")
+    who = track.add_mutually_exclusive_group()
+    who.add_argument("--profile", metavar="PROFILE.json",
+                     help="an identity prior file: a profile (rewind.profile/1), a bare prior (rewind.identity/1), "
+                          "or a keypoint file holding one (a clip's gt.json)")
+    who.add_argument("--profile-id", metavar="ID", help="an enrolled profile of the store (see `rewind profiles list`)")
+    track.add_argument("--store", metavar="DIR", help="profile store for --profile-id (default: $REWIND_PROFILE_STORE "
+                                                      "or ./profiles)")
     track.add_argument("--prior", choices=("none", "height", "shape", "bones", "exemplar"),
                        help="which prior of the profile to use (default: the model's own)")
     track.add_argument("--model", default="student",
@@ -143,9 +148,21 @@ def _model_file(path: str) -> Path:
 
 
 def _load_profile(path: str):
+    import json
+
     from body.identity import IdentityError, IdentityPrior
     from body.keypoint_file import KeypointFileError, load_keypoints
+    from enroll.store import PROFILE_FORMAT
 
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise CommandError(f"--profile {path}: not a readable JSON file ({e})") from None
+    if isinstance(data, dict) and data.get("format") == PROFILE_FORMAT:
+        try:
+            return IdentityPrior.from_dict(data.get("identity"))
+        except IdentityError as e:
+            raise CommandError(f"--profile {path}: {e}") from None
     try:
         return IdentityPrior.load(path)
     except IdentityError as first:
@@ -168,7 +185,15 @@ def run_track(args: argparse.Namespace) -> int:
     clip = load_clip(args.clip)
     if clip.keypoints2d is None:
         raise CommandError(f"{args.clip}: no keypoints2d.json (tracking from images needs the image front-end)")
-    prior = _load_profile(args.profile) if args.profile else None
+    if args.profile_id:
+        from enroll.store import ProfileStore, StoreError
+
+        try:
+            prior = ProfileStore(args.store).get(args.profile_id).identity
+        except StoreError as e:
+            raise CommandError(f"--profile-id: {e}") from None
+    else:
+        prior = _load_profile(args.profile) if args.profile else None
     start = time.perf_counter()
     if args.model == "triangulate":
         keypoints = triangulate(clip.keypoints2d, clip.camera_poses, clip.rig)

@@ -294,5 +294,5 @@ def fit_photos(body, photos: list[Photo], height_m: float, prior: BodyPrior | No
         residual = ((distance * scores).sum(1) / scores.sum(1).clamp(min=1e-6)).numpy()
         height = float(body.standing_height(problem.shape)[0])
     return FitResult(problem.shape.detach().clone(), rotations, keypoints, projected, residual, height,
-                     {k: float(v) for k, v in terms.items()})
+                     {k: float(v.detach()) for k, v in terms.items()})
 
