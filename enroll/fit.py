@@ -26,7 +26,7 @@ Optimised with AdamW (weight decay 0: decay would pull the camera onto the body)
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 import numpy as np
 import roma
@@ -52,6 +52,9 @@ class FitConfig:
     robust_sigma_px: float = 40.0  # Geman-McClure scale of L_2D
     depth_sigma_cm: float = 10.0  # ... and of L_depth
     alignment_sigma_cm: float = 3.0  # outlier scale when aligning a photo's depth estimate
+    alignment_until: float = 0.5  # share of the iterations after which each photo's depth
+    # scale and shift stay fixed: re-aligning to an ever better fit would let the body's
+    # extent in depth and the scale drift together
     depth_from: float = 0.2  # share of the iterations fitted without L_depth: the scale and
     # shift of a photo's depth are only meaningful once the body is on the person
     surface_points: int = 800  # mesh vertices that carry L_depth
@@ -233,6 +236,14 @@ def _depth_loss(z: torch.Tensor, estimate: torch.Tensor, mask: torch.Tensor, sca
     return per_photo[usable].mean()
 
 
+def _posed(body, shape, rotations, with_vertices: bool, vertex_ids):
+    """The posed body with its standing height (in the same pass where the model can)."""
+    if body.name == "anny":
+        return body(shape, rotations, with_vertices=with_vertices, vertex_ids=vertex_ids, with_height=True)
+    out = body(shape, rotations, with_vertices=with_vertices, vertex_ids=vertex_ids)
+    return replace(out, standing_height=body.standing_height(shape))
+
+
 def fit_photos(body, photos: list[Photo], height_m: float, prior: BodyPrior | None = None,
                config: FitConfig = FitConfig(), progress: bool = True) -> FitResult:
     """Fit one person to their photos."""
@@ -255,15 +266,16 @@ def fit_photos(body, photos: list[Photo], height_m: float, prior: BodyPrior | No
     parameters = [problem.shape, problem.pose, problem.heading, problem.pitch, problem.translation]
     optimiser = torch.optim.AdamW(parameters, lr=config.learning_rate, weight_decay=0.0)
     schedule = torch.optim.lr_scheduler.ExponentialLR(optimiser, gamma=1.0 - config.lr_decay)
-    visible = None
+    visible = alignment = None
     bar = tqdm(range(config.iterations), desc="fitting", disable=not progress, leave=False)
     for step in bar:
         rotations = problem.rotations()
         use_depth = with_depth and step >= config.depth_from * config.iterations
-        realign = use_depth and (visible is None or step % config.visibility_every == 0)
-        if realign:
+        update = use_depth and (visible is None or step % config.visibility_every == 0)
+        realign = update and (alignment is None or step < config.alignment_until * config.iterations)
+        if update:
             visible = _visible(problem, problem.shape.detach(), rotations.detach(), surface, config, sizes)
-        out = body(problem.shape, rotations, with_vertices=use_depth, vertex_ids=surface)
+        out = _posed(body, problem.shape, rotations, use_depth, surface)
         uv = problem.project(problem.to_camera(out.keypoints))
         error = _geman_mcclure((uv - observed[..., :2]).square().sum(-1), config.robust_sigma_px)
         terms = {"2d": config.w_2d * (error * scores).sum(1).mean()}
@@ -276,7 +288,7 @@ def fit_photos(body, photos: list[Photo], height_m: float, prior: BodyPrior | No
             terms["depth"] = config.w_depth * _depth_loss(points[..., 2], estimate, known, *alignment,
                                                           config.depth_sigma_cm)
         terms["reg"] = config.w_reg * problem.regulariser(config.pitch_std_rad)
-        fitted_height = body.standing_height(problem.shape)[0]
+        fitted_height = out.standing_height[0]
         terms["height"] = config.w_height * ((fitted_height - height_m) * 1000.0).square()
         total = sum(terms.values())
         optimiser.zero_grad()

@@ -170,8 +170,10 @@ class AnnyBody(BodyModel):
         )
 
     def forward(self, shape, pose=None, translation=None, *, with_vertices=True, vertex_ids=None,
-                with_soles=False) -> BodyOutput:
-        """See `BodyModel.forward`; `with_soles` adds each foot's lowest sole height."""
+                with_soles=False, with_height=False) -> BodyOutput:
+        """See `BodyModel.forward`; `with_soles` adds each foot's lowest sole height,
+        `with_height` the standing height of each shape (as `standing_height`, without a
+        second kinematic pass)."""
         coeffs = self._shape_coeffs(shape)
         rest_bones = self._rest_bones(coeffs)
         rest_landmarks = self._rest_vertices(coeffs, self._landmarks)
@@ -214,7 +216,12 @@ class AnnyBody(BodyModel):
             sole_heights = torch.stack(
                 [torch.where(self._left_sole, z, inf).amin(1), torch.where(self._left_sole, inf, z).amin(1)], dim=1
             )
-        return BodyOutput(keypoints=keypoints, vertices=vertices, head_pose=head, sole_heights=sole_heights)
+        height = None
+        if with_height:
+            crown = self._skin(rest_landmarks[:, self._crown], reference, self._landmarks[self._crown])
+            height = crown[..., 2].amax(dim=1) - soles[..., 2].amin(dim=1)
+        return BodyOutput(keypoints=keypoints, vertices=vertices, head_pose=head, sole_heights=sole_heights,
+                          standing_height=height)
 
     def rest_vertices(self, shape: torch.Tensor) -> torch.Tensor:
         return self.forward(shape).vertices

@@ -29,6 +29,8 @@ class BodyOutput:
     head_pose: torch.Tensor | None = None
     # (B, 2) height of the lowest point of the left and right sole, when asked for
     sole_heights: torch.Tensor | None = None
+    # (S,) standing height of each shape, when asked for
+    standing_height: torch.Tensor | None = None
 
 
 class BodyModel(torch.nn.Module, ABC):
