@@ -49,6 +49,15 @@ def test_sidecars_hold_noisy_keypoints_and_the_persons_depth(photos):
         assert ((kp[:, 2] > 0) == (truth[:, 2] > 0)).all(), "hidden keypoints score 0"
         depth = np.load(photos / f"{name}.depth.npy")
         person = np.isfinite(depth)
-        assert 0.02 < person.mean() < 0.6 and (depth[person] > 0.5).all()
+        assert 0.02 < person.mean() < 0.6
+        # up to scale and shift, it is the depth along the optical axis: at the visible
+        # keypoints it follows their camera z (they lie a few cm inside the surface)
+        T = np.asarray(record["camera"]["T_world_cam"])
+        z = ((np.asarray(record["keypoints3d"]) - T[:3, 3]) @ T[:3, :3])[:, 2]
+        u, v = np.round(truth[:, :2]).astype(int).T
+        seen = (truth[:, 2] > 0) & (u >= 0) & (u < depth.shape[1]) & (v >= 0) & (v < depth.shape[0])
+        sampled = depth[v[seen], u[seen]]
+        ok = np.isfinite(sampled)
+        assert np.corrcoef(sampled[ok], z[seen][ok])[0, 1] > 0.9
     # 2D Gaussian noise of 3 px per axis: mean distance 3 * sqrt(pi / 2)
     assert np.mean(errors) == pytest.approx(3 * np.sqrt(np.pi / 2), rel=0.15)
