@@ -86,10 +86,11 @@ def add_parser(sub) -> None:
     track.add_argument("--store", metavar="DIR", help="profile store for --profile-id (default: $REWIND_PROFILE_STORE "
                                                       "or ./profiles)")
     track.add_argument("--prior", choices=("none", "height", "shape", "bones", "exemplar"),
-                       help="which prior of the profile to use (default: the model's own)")
+                       help="which prior of the profile conditions the tracker: each has its own shipped body "
+                            "model; none tracks without (default: exemplar with a profile)")
     track.add_argument("--model", default="student",
-                       help="student or teacher (the shipped checkpoints), triangulate (the baseline), or a run "
-                            "folder / .pt file of a body model (default: student)")
+                       help="student or teacher (the shipped cascades), perframe or triangulate (the baselines), "
+                            "or a run folder / .pt file of a body model (default: student)")
     track.add_argument("--hand-model", metavar="MODEL.pt",
                        help="the hand model to cascade after a body model given as a path (the shipped ones "
                             "come in pairs)")
@@ -136,9 +137,6 @@ def run_distill(args: argparse.Namespace) -> int:
     return 0
 
 
-SHIPPED = Path(__file__).resolve().parents[1] / "tracker" / "checkpoints"
-
-
 def _model_file(path: str) -> Path:
     p = Path(path)
     p = p / "model.pt" if p.is_dir() else p
@@ -180,7 +178,7 @@ def run_track(args: argparse.Namespace) -> int:
 
     from body.keypoint_file import KeypointSequence, save_keypoints
     from synth.clip import load_clip
-    from tracker.baselines import triangulate
+    from tracker.pipeline import MODELS, ModelError, load_cascade, shipped_cascade, track_clip
 
     clip = load_clip(args.clip)
     if clip.keypoints2d is None:
@@ -194,28 +192,20 @@ def run_track(args: argparse.Namespace) -> int:
             raise CommandError(f"--profile-id: {e}") from None
     else:
         prior = _load_profile(args.profile) if args.profile else None
-    start = time.perf_counter()
-    if args.model == "triangulate":
-        keypoints = triangulate(clip.keypoints2d, clip.camera_poses, clip.rig)
-    else:
-        from tracker.checkpoint import load_checkpoint
-        from tracker.inference import Tracker
-
-        if args.model in ("student", "teacher"):
-            body_path, hand_path = SHIPPED / f"body-{args.model}.pt", SHIPPED / f"hand-{args.model}.pt"
-            if not body_path.is_file():
-                raise CommandError(f"no shipped {args.model} checkpoint in {SHIPPED}; train one (scripts/train_checkpoints.sh)")
+    try:
+        if args.model in MODELS:
+            cascade = shipped_cascade(args.model, args.prior)
         else:
-            body_path, hand_path = _model_file(args.model), args.hand_model and _model_file(args.hand_model)
-        body, info = load_checkpoint(body_path)
-        hand, hand_info = load_checkpoint(hand_path) if hand_path else (None, {})
-        if args.prior and args.prior not in ("none", body.config.prior):
-            raise CommandError(f"--prior {args.prior}: the model was trained with the {body.config.prior} prior")
+            cascade = load_cascade(_model_file(args.model), args.hand_model and _model_file(args.hand_model))
+            if args.prior not in (None, "none", cascade.prior):
+                raise CommandError(f"--prior {args.prior}: the model was trained with the {cascade.prior} prior")
         # a frame is many small operations: one thread beats a pool that spins between them
         torch.set_num_threads(1)
-        tracker = Tracker(body, hand, clip.rig, info.get("sample_steps", 10), hand_info.get("sample_steps", 10), args.seed)
-        tracker.reset(None if args.prior == "none" else prior)
-        keypoints = tracker.run(torch.as_tensor(clip.keypoints2d), torch.as_tensor(clip.camera_poses)).double().numpy()
+        start = time.perf_counter()
+        keypoints = track_clip(cascade, clip.rig, clip.keypoints2d, clip.camera_poses, prior,
+                               use_prior=args.prior != "none", seed=args.seed)
+    except ModelError as e:
+        raise CommandError(str(e)) from None
     seconds = time.perf_counter() - start
     save_keypoints(args.out, KeypointSequence(keypoints, clip.timestamps, clip.fps))
     summary = {"out": args.out, "frames": len(clip), "model": args.model, "seconds": round(seconds, 3),

@@ -33,3 +33,15 @@ def skeleton_sequence():
     kp = rng.normal(scale=0.3, size=(12, skeleton.NUM_KEYPOINTS, 3))
     kp[..., 2] = np.abs(kp[..., 2]) + 0.2
     return kp
+
+
+@pytest.fixture(scope="session")
+def enrolment_photos(anny_body, tmp_path_factory):
+    """`rewind synth photos` of identity 100001: 10 photos with their true 2D keypoints
+    plus 3 px noise and depth (under a random scale and shift) as sidecars, and gt.json."""
+    from cli.main import main as rewind_main
+
+    folder = tmp_path_factory.mktemp("photos") / "me"
+    argv = ["synth", "photos", "--out", str(folder), "--identity-seed", "100001", "--sidecars", "--noise-px", "3"]
+    assert rewind_main(argv) == 0
+    return folder

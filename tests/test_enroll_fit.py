@@ -17,11 +17,8 @@ IDENTITY = 100001
 
 
 @pytest.fixture(scope="module")
-def photos(anny_body, tmp_path_factory):
-    folder = tmp_path_factory.mktemp("photos") / "me"
-    argv = ["synth", "photos", "--out", str(folder), "--identity-seed", str(IDENTITY), "--sidecars", "--noise-px", "3"]
-    assert rewind_main(argv) == 0
-    return folder
+def photos(enrolment_photos):
+    return enrolment_photos
 
 
 @pytest.fixture(scope="module")

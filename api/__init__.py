@@ -1,0 +1,1 @@
+"""The HTTP service: enrolment, tracking and live streaming over FastAPI."""

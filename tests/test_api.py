@@ -1,0 +1,251 @@
+"""The HTTP service, driven over a real uvicorn server on 127.0.0.1 with httpx."""
+
+import json
+import socket
+import threading
+import time
+from contextlib import contextmanager
+
+import httpx
+import numpy as np
+import pytest
+import uvicorn
+
+from api.app import create_app
+from api.settings import Settings
+from cli.main import main as rewind_main
+
+pytestmark = pytest.mark.slow
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@contextmanager
+def serving(settings: Settings):
+    """A uvicorn server of the app in a thread; yields its base URL."""
+    port = _free_port()
+    server = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.time() + 30
+    while not server.started:
+        assert time.time() < deadline, "the server did not start"
+        time.sleep(0.05)
+    try:
+        yield f"http://127.0.0.1:{port}"
+    finally:
+        server.should_exit = True
+        thread.join(timeout=10)
+
+
+@pytest.fixture(scope="module")
+def clip(tmp_path_factory, anny_body):
+    folder = tmp_path_factory.mktemp("clip") / "clip"
+    assert rewind_main(["synth", "clip", "--out", str(folder), "--seconds", "1", "--identity-seed", "100001",
+                        "--no-render"]) == 0
+    return folder
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory, anny_body):
+    store = tmp_path_factory.mktemp("store")
+    with serving(Settings(store=store, enrol_iterations=20, max_upload_bytes=20 * 2**20)) as url:
+        yield url, store
+
+
+def _photo_files(folder, with_depth=True):
+    files = []
+    for photo in sorted(folder.glob("photo-*.jpg")):
+        files.append(("photos", (photo.name, photo.read_bytes(), "image/jpeg")))
+        files.append(("keypoints", (f"{photo.stem}.keypoints.json", (folder / f"{photo.stem}.keypoints.json").read_bytes(),
+                                    "application/json")))
+        if with_depth:
+            files.append(("depth", (f"{photo.stem}.depth.npy", (folder / f"{photo.stem}.depth.npy").read_bytes(),
+                                    "application/octet-stream")))
+    return files
+
+
+def _clip_files(clip):
+    return [(name, (f"{name}.json", (clip / f"{name}.json").read_bytes(), "application/json"))
+            for name in ("rig", "poses", "keypoints2d")]
+
+
+def _enrol(url, photos, headers=None, **data):
+    return httpx.post(f"{url}/identities", files=_photo_files(photos), data={"height_m": "1.79", **data},
+                      headers=headers, timeout=120)
+
+
+def test_health_answers(server):
+    url, _ = server
+    r = httpx.get(f"{url}/health")
+    assert r.status_code == 200 and r.json()["status"] == "ok"
+
+
+def test_enrol_list_show_and_delete(server, enrolment_photos):
+    url, store = server
+    r = _enrol(url, enrolment_photos, name="sam")
+    assert r.status_code == 201, r.text
+    created = r.json()
+    assert created["num_exemplars"] == 10 and created["height_m"] == 1.79 and created["name"] == "sam"
+    assert created["id"] in [p["id"] for p in httpx.get(f"{url}/identities").json()]
+    full = httpx.get(f"{url}/identities/{created['id']}").json()
+    assert full["identity"]["format"] == "rewind.identity/1"
+    assert [p.name for p in (store / created["id"]).iterdir()] == ["profile.json"]  # no photo kept
+    assert httpx.delete(f"{url}/identities/{created['id']}").status_code == 204
+    r = httpx.get(f"{url}/identities/{created['id']}")
+    assert r.status_code == 404 and "no profile" in r.json()["detail"]
+
+
+def test_track_with_and_without_a_profile(server, enrolment_photos, clip):
+    url, _ = server
+    profile = _enrol(url, enrolment_photos).json()["id"]
+    results = {}
+    for key, data in (("none", {}), ("exemplar", {"identity_id": profile, "prior": "exemplar"})):
+        r = httpx.post(f"{url}/track", files=_clip_files(clip), data=data, timeout=60)
+        assert r.status_code == 200, r.text
+        results[key] = r.json()
+        assert results[key]["names"][0] == "head" and np.array(results[key]["keypoints"]).shape == (30, 56, 3)
+    assert results["exemplar"]["prior"] == "exemplar" and results["none"]["prior"] == "none"
+    assert np.abs(np.subtract(results["exemplar"]["keypoints"], results["none"]["keypoints"])).max() > 1e-4
+
+
+def test_the_stream_answers_every_frame_as_the_offline_track_does(server, clip):
+    from websockets.sync.client import connect
+
+    url, _ = server
+    offline = np.array(httpx.post(f"{url}/track", files=_clip_files(clip), timeout=60).json()["keypoints"])
+    rig = json.loads((clip / "rig.json").read_text())
+    frames = json.loads((clip / "keypoints2d.json").read_text())["frames"]
+    poses = json.loads((clip / "poses.json").read_text())["frames"]
+    streamed = []
+    with connect(url.replace("http", "ws") + "/track/stream") as ws:
+        ws.send(json.dumps({"rig": rig}))
+        assert json.loads(ws.recv())["ready"]
+        for detections, pose in zip(frames[:10], poses[:10]):
+            ws.send(json.dumps({"keypoints2d": detections, "camera_poses": [pose["T_world_left"], pose["T_world_right"]]}))
+            answer = json.loads(ws.recv())
+            assert answer["frame"] == len(streamed) and answer["ms"] > 0
+            streamed.append(answer["keypoints"])
+        ws.send(json.dumps({"keypoints2d": [[0, 0]], "camera_poses": []}))
+        assert "keypoints2d: expected finite numbers of shape (2, 56, 3)" in json.loads(ws.recv())["error"]
+    assert np.abs(np.array(streamed) - offline[:10]).max() < 1e-4
+
+
+@pytest.mark.parametrize("case, status, message", [
+    ("no photos", 422, "photos"),
+    ("text as photo", 415, "not a JPEG or PNG image"),
+    ("height 7", 422, "between 0.5 and 2.5"),
+    ("keypoints of no photo", 422, "matches no photo"),
+])
+def test_bad_enrolments_are_refused_with_a_clear_message_and_store_nothing(server, enrolment_photos, case, status,
+                                                                          message):
+    url, store = server
+    before = sorted(p.name for p in store.iterdir())
+    files, data = _photo_files(enrolment_photos)[:6], {"height_m": "1.79"}
+    if case == "no photos":
+        files = [f for f in files if f[0] != "photos"]
+    elif case == "text as photo":
+        files = [("photos", ("notes.jpg", b"just some text", "image/jpeg"))] + files[1:]
+    elif case == "height 7":
+        data["height_m"] = "7"
+    else:
+        files.append(("keypoints", ("elsewhere.keypoints.json", b"{}", "application/json")))
+    r = httpx.post(f"{url}/identities", files=files, data=data, timeout=60)
+    assert r.status_code == status, r.text
+    assert message in json.dumps(r.json()["detail"])
+    assert sorted(p.name for p in store.iterdir()) == before
+
+
+def test_bad_tracks_are_refused(server, clip):
+    url, _ = server
+    r = httpx.post(f"{url}/track", files=_clip_files(clip), data={"identity_id": "0000-not-an-id"})
+    assert r.status_code == 404 and "not a profile id" in r.json()["detail"]
+    files = _clip_files(clip)
+    files[1] = ("poses", ("poses.json", b'{"format": "rewind.poses/1", "fps": 30, "frames": [{"timestamp": 0}]}',
+                          "application/json"))
+    r = httpx.post(f"{url}/track", files=files)
+    assert r.status_code == 422 and "poses.json" in r.json()["detail"]
+
+
+def test_an_oversize_upload_gets_413(server):
+    url, _ = server
+    r = httpx.post(f"{url}/identities", files=[("photos", ("big.jpg", b"\xff\xd8\xff" + bytes(21 * 2**20), "image/jpeg"))],
+                   data={"height_m": "1.7"}, timeout=60)
+    assert r.status_code == 413 and "request body over" in r.json()["detail"]
+
+
+def test_with_keys_every_route_but_health_needs_one_and_keys_see_only_their_own(tmp_path, enrolment_photos):
+    settings = Settings(store=tmp_path, api_keys={"alice-key-123": "alice", "bob-key-4567": "bob"}, enrol_iterations=5)
+    with serving(settings) as url:
+        assert httpx.get(f"{url}/health").status_code == 200
+        r = httpx.get(f"{url}/identities")
+        assert r.status_code == 401 and "API key" in r.json()["detail"]
+        assert httpx.get(f"{url}/identities", headers={"X-API-Key": "wrong-key-000"}).status_code == 401
+        alice, bob = {"X-API-Key": "alice-key-123"}, {"X-API-Key": "bob-key-4567"}
+        created = _enrol(url, enrolment_photos, headers=alice)
+        assert created.status_code == 201
+        profile = created.json()["id"]
+        assert httpx.get(f"{url}/identities/{profile}", headers=alice).status_code == 200
+        assert httpx.get(f"{url}/identities/{profile}", headers=bob).status_code == 404
+        assert httpx.get(f"{url}/identities", headers=bob).json() == []
+        assert httpx.delete(f"{url}/identities/{profile}", headers=bob).status_code == 404
+        assert httpx.get(f"{url}/identities/{profile}", headers=alice).status_code == 200
+
+
+def test_a_full_queue_answers_503_with_retry_after(tmp_path, enrolment_photos):
+    settings = Settings(store=tmp_path, enrol_iterations=400, queue_size=1, workers=1)
+    with serving(settings) as url:
+        first = threading.Thread(target=_enrol, args=(url, enrolment_photos))
+        first.start()
+        time.sleep(1.5)  # the first enrolment is fitting
+        r = _enrol(url, enrolment_photos)
+        first.join()
+    assert r.status_code == 503 and int(r.headers["Retry-After"]) > 0 and "busy" in r.json()["detail"]
+
+
+@contextmanager
+def server_process(store, port, iterations):
+    """`rewind serve` as its own process."""
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "REWIND_ENROL_ITERATIONS": str(iterations)}
+    process = subprocess.Popen([sys.executable, "-m", "cli.main", "serve", "--port", str(port), "--store", str(store)],
+                               env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.time() + 60
+        while True:
+            try:
+                httpx.get(f"http://127.0.0.1:{port}/health", timeout=1)
+                break
+            except httpx.TransportError:
+                assert time.time() < deadline and process.poll() is None, "rewind serve did not start"
+                time.sleep(0.2)
+        yield process
+    finally:
+        process.kill()
+        process.wait()
+
+
+def test_profiles_survive_a_restart_and_a_server_killed_mid_enrolment_leaves_no_half_profile(tmp_path,
+                                                                                              enrolment_photos):
+    from enroll.store import ProfileStore
+
+    port = _free_port()
+    url = f"http://127.0.0.1:{port}"
+    with server_process(tmp_path, port, iterations=5):
+        kept = _enrol(url, enrolment_photos).json()["id"]
+    with server_process(tmp_path, port, iterations=3000) as process:
+        assert [p["id"] for p in httpx.get(f"{url}/identities").json()] == [kept]
+        threading.Thread(target=lambda: pytest.raises(httpx.TransportError, _enrol, url, enrolment_photos),
+                         daemon=True).start()
+        time.sleep(3)  # fitting
+        process.kill()
+    assert [p.id for p in ProfileStore(tmp_path).list()] == [kept]
+    with server_process(tmp_path, port, iterations=5):
+        assert [p["id"] for p in httpx.get(f"{url}/identities").json()] == [kept]
