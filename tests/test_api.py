@@ -1,7 +1,6 @@
 """The HTTP service, driven over a real uvicorn server on 127.0.0.1 with httpx."""
 
 import json
-import socket
 import threading
 import time
 from contextlib import contextmanager
@@ -9,37 +8,13 @@ from contextlib import contextmanager
 import httpx
 import numpy as np
 import pytest
-import uvicorn
 
-from api.app import create_app
+from api.background import free_port as _free_port
+from api.background import serving
 from api.settings import Settings
 from cli.main import main as rewind_main
 
 pytestmark = pytest.mark.slow
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@contextmanager
-def serving(settings: Settings):
-    """A uvicorn server of the app in a thread; yields its base URL."""
-    port = _free_port()
-    server = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.time() + 30
-    while not server.started:
-        assert time.time() < deadline, "the server did not start"
-        time.sleep(0.05)
-    try:
-        yield f"http://127.0.0.1:{port}"
-    finally:
-        server.should_exit = True
-        thread.join(timeout=10)
 
 
 @pytest.fixture(scope="module")
