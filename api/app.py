@@ -72,6 +72,7 @@ class TrackResult(BaseModel):
     frames: int
     seconds: float
     ms_per_frame: float
+    viz_mp4_base64: str | None = Field(None, description="with viz: the visualisation video (MP4), base64")
 
 
 def _summary(profile, full: bool = False) -> dict:
@@ -252,6 +253,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         prior: Annotated[Prior | None, Form()] = None,
         model: Annotated[Model, Form()] = "student",
         seed: Annotated[int, Form(ge=0, le=2**31 - 1)] = 0,
+        viz: Annotated[bool, Form(description="also return the visualisation video")] = False,
         who: str | None = Depends(owner),
     ):
         from synth.clip import ClipError, load_clip
@@ -275,9 +277,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                                          "which this server does not have)")
             if len(clip) > settings.max_clip_frames:
                 raise HTTPException(413, f"{len(clip)} frames: at most {settings.max_clip_frames} per request")
-            return await _run(lambda: _track(clip, identity, prior, model, seed))
+            return await _run(lambda: _track(clip, identity, prior, model, seed, viz))
 
-    def _track(clip, identity, prior, model, seed):
+    def _track(clip, identity, prior, model, seed, viz):
         from body.keypoint_file import KeypointSequence
         from tracker.pipeline import ModelError, shipped_cascade, track_clip
 
@@ -290,8 +292,16 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             raise HTTPException(422, str(e)) from None
         seconds = time.perf_counter() - start
         used = "none" if identity is None or prior == "none" or cascade is None else cascade.prior
-        return {**KeypointSequence(keypoints, clip.timestamps, clip.fps).to_dict(), "model": model, "prior": used,
-                "frames": len(clip), "seconds": round(seconds, 4), "ms_per_frame": round(1000 * seconds / len(clip), 4)}
+        out = {**KeypointSequence(keypoints, clip.timestamps, clip.fps).to_dict(), "model": model, "prior": used,
+               "frames": len(clip), "seconds": round(seconds, 4), "ms_per_frame": round(1000 * seconds / len(clip), 4)}
+        if viz:
+            import base64
+
+            from tracker.visualize import write_video
+
+            video = write_video(clip.root / "viz.mp4", clip, keypoints)
+            out["viz_mp4_base64"] = base64.b64encode(video.read_bytes()).decode("ascii")
+        return out
 
     @app.websocket("/track/stream")
     async def track_stream(websocket: WebSocket):

@@ -95,6 +95,8 @@ def add_parser(sub) -> None:
                        help="the hand model to cascade after a body model given as a path (the shipped ones "
                             "come in pairs)")
     track.add_argument("--seed", type=int, default=0, help="diffusion noise seed")
+    track.add_argument("--viz", metavar="OUT.mp4", help="also write a video: both views with the projected skeleton "
+                                                        "beside a 3D view of it")
     track.add_argument("--json", action="store_true", help="print a JSON summary")
     track.set_defaults(run=run_track)
 
@@ -208,7 +210,11 @@ def run_track(args: argparse.Namespace) -> int:
         raise CommandError(str(e)) from None
     seconds = time.perf_counter() - start
     save_keypoints(args.out, KeypointSequence(keypoints, clip.timestamps, clip.fps))
-    summary = {"out": args.out, "frames": len(clip), "model": args.model, "seconds": round(seconds, 3),
+    if args.viz:
+        from tracker.visualize import write_video
+
+        write_video(args.viz, clip, keypoints)
+    summary = {"out": args.out, "viz": args.viz, "frames": len(clip), "model": args.model, "seconds": round(seconds, 3),
                "ms_per_frame": round(1000 * seconds / len(clip), 3)}
     if args.json:
         print_json(summary)

@@ -135,6 +135,20 @@ def test_bad_enrolments_are_refused_with_a_clear_message_and_store_nothing(serve
     assert sorted(p.name for p in store.iterdir()) == before
 
 
+def test_track_can_return_the_visualisation_video(server, clip, tmp_path):
+    import base64
+
+    import cv2
+
+    url, _ = server
+    r = httpx.post(f"{url}/track", files=_clip_files(clip), data={"viz": "true"}, timeout=120)
+    assert r.status_code == 200, r.text
+    video = tmp_path / "viz.mp4"
+    video.write_bytes(base64.b64decode(r.json()["viz_mp4_base64"]))
+    capture = cv2.VideoCapture(str(video))
+    assert capture.get(cv2.CAP_PROP_FRAME_COUNT) == 30 and capture.get(cv2.CAP_PROP_FRAME_WIDTH) == 960
+
+
 def test_bad_tracks_are_refused(server, clip):
     url, _ = server
     r = httpx.post(f"{url}/track", files=_clip_files(clip), data={"identity_id": "0000-not-an-id"})
