@@ -30,7 +30,16 @@ def main() -> None:
         cv2.imwrite(str(HERE / "stereo_pair.jpg"), np.concatenate(views, axis=1), [cv2.IMWRITE_JPEG_QUALITY, 85])
         photo = cv2.imread(str(photos / "photo-03.jpg"))
         cv2.imwrite(str(HERE / "enrolment_photo.jpg"), cv2.resize(photo, (240, 320)), [cv2.IMWRITE_JPEG_QUALITY, 85])
-    print(f"wrote {HERE}/stereo_pair.jpg and enrolment_photo.jpg")
+        # a frame of `rewind track --viz` on the shipped sample clip
+        sample = Path(__file__).resolve().parents[1] / "samples" / "clip"
+        video = Path(tmp) / "viz.mp4"
+        rewind(["track", str(sample), "--out", str(Path(tmp) / "result.json"), "--profile", str(sample / "gt.json"),
+                "--viz", str(video)])
+        capture = cv2.VideoCapture(str(video))
+        capture.set(cv2.CAP_PROP_POS_FRAMES, 90)
+        ok, image = capture.read()
+        cv2.imwrite(str(HERE / "tracking.jpg"), image, [cv2.IMWRITE_JPEG_QUALITY, 85])
+    print(f"wrote {HERE}/stereo_pair.jpg, enrolment_photo.jpg and tracking.jpg")
 
 
 if __name__ == "__main__":
