@@ -41,9 +41,10 @@ def add_parser(sub) -> None:
                      "The paper's Table 2 rows, none of them using a prior: plain regression, one model for all "
                      "56 keypoints, a one-step model trained without a teacher, the distilled student and its "
                      "10-step teacher.", "test"),
-        "length": ("length generalisation: 1960-frame sequences against 196-frame ones",
-                   "REWIND (student and teacher) on the 196-frame test split and on the test_long split of "
-                   "1960-frame sequences; the model never sees absolute time, so errors should match.", None),
+        "length": ("length generalisation: 1960-frame sequences against 196-frame pieces of them",
+                   "REWIND (student and teacher) on the test_long split: each 1960-frame sequence tracked whole, "
+                   "and the same sequence tracked as ten independent 196-frame pieces; the model never sees "
+                   "absolute time, so the errors should match.", None),
     }
     for name, (help_text, description, split) in tables.items():
         table = which.add_parser(name, help=help_text, description=description)
@@ -111,10 +112,15 @@ def _ablation_rows(directory: Path):
             ("Multi-Step (10-step teacher)", _cascade(directory, "body-teacher", "hand-teacher"))]
 
 
+LENGTH_PIECE = 196
+
+
 def _length_rows(directory: Path):
-    return [(f"{label}, {split}", _cascade(directory, f"body-{name}", f"hand-{name}"), split)
+    """The 1960-frame sequences tracked whole, and the same sequences tracked as ten
+    independent 196-frame pieces (same motions, so only the length differs)."""
+    return [(f"{label}, {how}", _cascade(directory, f"body-{name}", f"hand-{name}"), "test_long", piece)
             for name, label in (("student", "REWIND student"), ("teacher", "REWIND teacher"))
-            for split in ("test", "test_long")]
+            for how, piece in ((f"{LENGTH_PIECE}-frame pieces", LENGTH_PIECE), ("1960 frames whole", None))]
 
 
 TITLES = {"table1": "Table 1a (synthetic test split, mm)",
@@ -129,18 +135,18 @@ def run_table(args: argparse.Namespace) -> int:
     if args.table == "length":
         rows = _length_rows(directory)
     else:
-        rows = [(label, method, args.split) for label, method in
+        rows = [(label, method, args.split, None) for label, method in
                 (_table1_rows if args.table == "table1" else _ablation_rows)(directory)]
-    for split in {split for *_, split in rows}:
+    for split in {split for _, _, split, _ in rows}:
         if not (Path(args.data) / split).is_dir():
             raise CommandError(f"--data {args.data}: no {split} split; build it with `rewind synth dataset`")
     results = []
-    for label, method, split in rows:
+    for label, method, split, piece in rows:
         if method is None:
             results.append({"method": label, "missing": "no checkpoint"})
             print(f"{label:50s} (no checkpoint)")
             continue
-        metrics = evaluate(method, args.data, split, args.seeds, args.max_clips)
+        metrics = evaluate(method, args.data, split, args.seeds, args.max_clips, piece)
         results.append({"method": label, **{k: round(v, 2) for k, v in metrics.items()}})
         print(f"{label:50s} " + "  ".join(f"{metrics[c]:8.1f}" for c in COLUMNS))
     command = (f"rewind benchmark {args.table} --data {args.data} --checkpoints {_shown(args.checkpoints)}"

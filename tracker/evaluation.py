@@ -55,8 +55,11 @@ def split_clips(root: str | Path, split: str):
             yield arrays["detections"][n], arrays["camera_poses"][n], arrays["keypoints"][n], int(arrays["identity_seed"][n])
 
 
-def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_clips: int | None = None) -> dict[str, float]:
-    """Mean metrics (mm) of `method` over the clips of `split` and `seeds` sampling seeds."""
+def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_clips: int | None = None,
+             piece_frames: int | None = None) -> dict[str, float]:
+    """Mean metrics (mm) of `method` over the clips of `split` and `seeds` sampling seeds;
+    with `piece_frames`, each clip is tracked as independent pieces of that length (the
+    reference for length generalisation)."""
     rig = load_rig(Path(root) / "rig.json")
     priors = {int(s): IdentityPrior.from_dict(p) for s, p in json.loads((Path(root) / split / "identities.json").read_text()).items()}
     if method.exemplar_noise_m > 0:
@@ -69,11 +72,17 @@ def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_c
         for k, (detections, poses, keypoints, identity) in enumerate(split_clips(root, split)):
             if max_clips is not None and k >= max_clips:
                 break
+            pieces = range(0, len(detections), piece_frames or len(detections))
             if tracker is None:
                 pred = torch.as_tensor(triangulate(detections, poses, rig))
             else:
-                tracker.reset(priors[identity] if method.use_prior else None)
-                pred = tracker.run_offline(torch.as_tensor(detections), torch.as_tensor(poses)).double()
+                parts = []
+                for start in pieces:
+                    tracker.reset(priors[identity] if method.use_prior else None)
+                    window = slice(start, start + (piece_frames or len(detections)))
+                    parts.append(tracker.run_offline(torch.as_tensor(detections[window]),
+                                                     torch.as_tensor(poses[window])).double())
+                pred = torch.cat(parts)
             metrics = all_metrics(pred, torch.as_tensor(keypoints, dtype=torch.float64))
             for key, value in metrics.items():
                 totals[key] = totals.get(key, 0.0) + value * len(keypoints)
