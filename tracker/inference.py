@@ -9,13 +9,11 @@ sequence at once; both draw the same per-frame noise, so they give the same numb
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import torch
 
 from body.cameras import StereoRig
 from body.identity import IdentityPrior
-from tracker.checkpoint import load_checkpoint
 from tracker.config import DiffusionConfig
 from tracker.diffusion import NoiseSchedule
 from tracker.features import (
@@ -65,13 +63,6 @@ class Tracker:
         if hand is not None:
             self.models.append(_ModelState(hand.eval(), self._steps(hand, hand_steps)))
         self.reset()
-
-    @classmethod
-    def from_checkpoints(cls, body_path: str | Path, hand_path: str | Path | None, rig: StereoRig,
-                         seed: int = 0) -> Tracker:
-        body, body_info = load_checkpoint(body_path)
-        hand, hand_info = load_checkpoint(hand_path) if hand_path else (None, {})
-        return cls(body, hand, rig, body_info.get("sample_steps", 10), hand_info.get("sample_steps", 10), seed)
 
     def _steps(self, model: Denoiser, count: int) -> list[int]:
         return self.schedule.sample_steps(count) + [0] if model.config.diffusion else [0]
