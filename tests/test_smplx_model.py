@@ -304,3 +304,33 @@ def test_missing_model_dir_says_where_it_looked_and_where_to_get_the_files(tmp_p
     assert str(missing / "SMPLX_NEUTRAL.npz") in message
     assert str(missing / "smplx" / "SMPLX_NEUTRAL.pkl") in message
     assert "smpl-x.is.tue.mpg.de" in message
+
+
+def test_enrolment_fits_the_smplx_body_too(model, tmp_path):
+    """The fit only needs the BodyModel interface: photos of an SMPL-X body in a known
+    pose, its projected keypoints as sidecars, are fitted to within a few pixels."""
+    import json
+
+    from PIL import Image
+
+    from enroll.fit import FitConfig, fit_photos
+    from enroll.photos import load_photo
+
+    with torch.no_grad():
+        truth = model.keypoints(model.default_shape(), _random_pose(model, 2, scale=0.15, seed=3))
+    truth = truth.double().numpy()
+    f, width, height = 600.0, 480, 640
+    for k, points in enumerate(truth):
+        # a level camera 3.5 m in front (-Y) of the body, looking at its middle
+        camera = np.stack([points[:, 0], -(points[:, 2] - 0.9), points[:, 1] + 3.5], axis=-1)
+        uv = camera[:, :2] / camera[:, 2:] * f + [(width - 1) / 2, (height - 1) / 2]
+        image = Image.new("RGB", (width, height), (90, 90, 90))
+        exif = image.getexif()
+        exif.get_ifd(0x8769).update({0x920A: 4.0, 0xA20E: f / 4.0 * 10, 0xA210: 3})
+        image.save(tmp_path / f"p{k}.jpg", exif=exif)
+        (tmp_path / f"p{k}.keypoints.json").write_text(json.dumps({"keypoints": np.c_[uv, np.ones(56)].tolist()}))
+    photos = [load_photo(tmp_path / f"p{k}.jpg") for k in range(2)]
+    start = fit_photos(model, photos, 1.78, config=FitConfig(iterations=1), progress=False)
+    fit = fit_photos(model, photos, 1.78, config=FitConfig(iterations=300), progress=False)
+    assert fit.residual_px.mean() < 0.5 * start.residual_px.mean() and fit.residual_px.mean() < 8.0
+    assert fit.keypoints.shape == (2, 56, 3) and abs(fit.height_m - 1.78) < 0.02
