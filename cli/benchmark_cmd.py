@@ -42,9 +42,9 @@ def add_parser(sub) -> None:
                      "56 keypoints, a one-step model trained without a teacher, the distilled student and its "
                      "10-step teacher.", "test"),
         "length": ("length generalisation: 1960-frame sequences against 196-frame pieces of them",
-                   "REWIND (student and teacher) on the test_long split: each 1960-frame sequence tracked whole, "
-                   "and the same sequence tracked as ten independent 196-frame pieces; the model never sees "
-                   "absolute time, so the errors should match.", None),
+                   "The REWIND student on the test_long split: each 1960-frame sequence tracked whole, and the "
+                   "same sequence tracked as ten independent 196-frame pieces; the model never sees absolute "
+                   "time, so the errors should match.", None),
     }
     for name, (help_text, description, split) in tables.items():
         table = which.add_parser(name, help=help_text, description=description)
@@ -116,10 +116,9 @@ LENGTH_PIECE = 196
 
 
 def _length_rows(directory: Path):
-    """The 1960-frame sequences tracked whole, and the same sequences tracked as ten
-    independent 196-frame pieces (same motions, so only the length differs)."""
-    return [(f"{label}, {how}", _cascade(directory, f"body-{name}", f"hand-{name}"), "test_long", piece)
-            for name, label in (("student", "REWIND student"), ("teacher", "REWIND teacher"))
+    """The student on the 1960-frame sequences tracked whole, and on the same sequences
+    tracked as ten independent 196-frame pieces (same motions: only the length differs)."""
+    return [(f"REWIND student, {how}", _cascade(directory, "body-student", "hand-student"), "test_long", piece)
             for how, piece in ((f"{LENGTH_PIECE}-frame pieces", LENGTH_PIECE), ("1960 frames whole", None))]
 
 
