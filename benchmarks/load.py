@@ -21,6 +21,8 @@ import httpx
 from api.settings import Settings
 from benchmarks import write_report
 
+OUT = "benchmarks/results/load.json"
+
 
 def main(argv: list[str] | None = None) -> int:
     from api.background import serving
@@ -32,7 +34,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--queue-size", type=int, default=8)
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--model", default="student")
-    p.add_argument("--out", default="benchmarks/results/load.json")
+    p.add_argument("--out", default=OUT)
     args = p.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         clip = Path(tmp) / "clip"
@@ -68,7 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     total = sum(statuses.values())
     report = {
         "command": f"python -m benchmarks.load --clients {args.clients} --requests {args.requests} "
-                   f"--queue-size {args.queue_size} --workers {args.workers} --model {args.model}",
+                   f"--queue-size {args.queue_size} --workers {args.workers} --model {args.model}"
+                   + (f" --out {args.out}" if args.out != OUT else ""),
         "clip_frames": 300, "requests": total, "statuses": {str(k): v for k, v in statuses.items()},
         "answered": statuses[200], "busy_503": statuses[503],
         "errors": total - statuses[200] - statuses[503],

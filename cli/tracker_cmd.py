@@ -71,8 +71,9 @@ def add_parser(sub) -> None:
         help="track a clip: 56 world keypoints per frame",
         description=(
             "Read a clip directory (its 2D keypoints from keypoints2d.json) and write the tracked "
-            "whole-body keypoints as a keypoint sequence file. The REWIND models run causally, frame "
-            "by frame; --model triangulate is the per-frame stereo triangulation baseline."
+            "whole-body keypoints as a keypoint sequence file. The REWIND models run causally (the same "
+            "numbers as streaming the clip frame by frame); --model triangulate is the per-frame stereo "
+            "triangulation baseline."
         ),
         epilog="Example: rewind track demo/clip --out demo/result.json --profile demo/clip/gt.json --prior exemplar",
     )

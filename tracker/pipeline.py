@@ -80,8 +80,10 @@ def shipped_cascade(model: str = "student", prior: str | None = None, directory:
 
 def track_clip(cascade: Cascade | None, rig: StereoRig, keypoints2d: np.ndarray, camera_poses: np.ndarray,
                prior: IdentityPrior | None = None, use_prior: bool = True, seed: int = 0) -> np.ndarray:
-    """(T, 2, 56, 3) detections, (T, 2, 4, 4) camera poses -> (T, 56, 3) world keypoints,
-    frame by frame and causally; `cascade` None triangulates."""
+    """(T, 2, 56, 3) detections, (T, 2, 4, 4) camera poses -> (T, 56, 3) world keypoints;
+    `cascade` None triangulates. The whole clip goes through each sampling step at once:
+    still causal, and the same numbers as streaming it frame by frame (`Tracker.step`),
+    many times faster."""
     from tracker.baselines import triangulate
 
     if cascade is None:
@@ -91,4 +93,4 @@ def track_clip(cascade: Cascade | None, rig: StereoRig, keypoints2d: np.ndarray,
     tracker = cascade.tracker(rig, seed)
     with torch.no_grad():
         tracker.reset(prior if use_prior else None)
-        return tracker.run(torch.as_tensor(keypoints2d), torch.as_tensor(camera_poses)).double().numpy()
+        return tracker.run_offline(torch.as_tensor(keypoints2d), torch.as_tensor(camera_poses)).double().numpy()
