@@ -96,24 +96,28 @@ class _BodyLimit:
         length = dict(scope.get("headers", [])).get(b"content-length")
         if length is not None and length.isdigit() and int(length) > self.limit:
             return await JSONResponse({"detail": f"request body over {self.limit} bytes"}, 413)(scope, receive, send)
-        seen = 0
+        seen, too_large = 0, False
 
         async def limited():
-            nonlocal seen
+            nonlocal seen, too_large
             message = await receive()
             seen += len(message.get("body", b""))
             if seen > self.limit:
-                raise _TooLarge
+                too_large = True
+                return {"type": "http.disconnect"}  # the app stops reading
             return message
 
+        async def unless_too_large(message):
+            if not too_large:  # the app's answer to a cut-off body is replaced by ours
+                await send(message)
+
         try:
-            await self.app(scope, limited, send)
-        except _TooLarge:
+            await self.app(scope, limited, unless_too_large)
+        except Exception:
+            if not too_large:
+                raise
+        if too_large:
             await JSONResponse({"detail": f"request body over {self.limit} bytes"}, 413)(scope, receive, send)
-
-
-class _TooLarge(Exception):
-    pass
 
 
 def create_app(settings: Settings | None = None) -> FastAPI:

@@ -167,6 +167,21 @@ def test_an_oversize_upload_gets_413(server):
     assert r.status_code == 413 and "request body over" in r.json()["detail"]
 
 
+def test_an_oversize_chunked_upload_without_a_length_gets_413_too(server):
+    url, _ = server
+
+    def body():
+        yield b'--xyz\r\nContent-Disposition: form-data; name="photos"; filename="a.jpg"\r\n\r\n\xff\xd8\xff'
+        for _ in range(21 * 16):
+            yield bytes(2**16)
+        yield b"\r\n--xyz--\r\n"
+
+    r = httpx.post(f"{url}/identities", content=body(), headers={"Content-Type": "multipart/form-data; boundary=xyz"},
+                   timeout=60)
+    assert r.request.headers["transfer-encoding"] == "chunked"
+    assert r.status_code == 413 and "request body over" in r.json()["detail"]
+
+
 def test_with_keys_every_route_but_health_needs_one_and_keys_see_only_their_own(tmp_path, enrolment_photos):
     settings = Settings(store=tmp_path, api_keys={"alice-key-123": "alice", "bob-key-4567": "bob"}, enrol_iterations=5)
     with serving(settings) as url:
