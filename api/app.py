@@ -22,6 +22,7 @@ import logging
 import tempfile
 import time
 import zipfile
+from functools import lru_cache
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -33,10 +34,12 @@ from api.gate import QueueFull, WorkGate
 from api.settings import Settings
 from api.uploads import read_image, read_json, read_media, read_npy, safe_stem
 from enroll.store import ProfileNotFound, ProfileStore, StoreError
+from tracker.config import PRIORS
+from tracker.pipeline import MODELS
 
 log = logging.getLogger(__name__)
-Prior = Literal["none", "height", "shape", "bones", "exemplar"]
-Model = Literal["student", "teacher", "perframe", "triangulate"]
+Prior = Literal[PRIORS]
+Model = Literal[MODELS]
 
 
 class Health(BaseModel):
@@ -316,16 +319,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     return app
 
 
-_BODY = {}
-
-
+@lru_cache(maxsize=1)
 def _body():
     """The Anny body model, built once per worker."""
     from body.models import load_body_model
 
-    if "anny" not in _BODY:
-        _BODY["anny"] = load_body_model("anny")
-    return _BODY["anny"]
+    return load_body_model("anny")
 
 
 def _unpack(root: Path, view: str, data: bytes, suffix: str, limit: int) -> None:

@@ -41,7 +41,7 @@ def _array(message: dict, key: str, shape: tuple[int, ...]) -> np.ndarray:
     return value
 
 
-def _open(hello: dict, settings, store):
+def _open(hello: dict, header_key: str | None, settings, store):
     """The tracker (and its model and prior names) a stream's first message asks for."""
     import torch
 
@@ -50,7 +50,7 @@ def _open(hello: dict, settings, store):
     from tracker.pipeline import ModelError, shipped_cascade
 
     if settings.api_keys:
-        owner = settings.api_keys.get(hello.get("api_key") or hello.get("_header_key") or "")
+        owner = settings.api_keys.get(hello.get("api_key") or header_key or "")
         if owner is None:
             raise _Bad("missing or unknown API key")
     else:
@@ -93,23 +93,25 @@ def _step(tracker, detections, poses):
 
 
 async def serve_stream(websocket: WebSocket, settings, store, gate) -> None:
-    import torch
-    from starlette.concurrency import run_in_threadpool
-
     await websocket.accept()
-    place = gate.admitted()
     try:
-        place.__enter__()
+        with gate.admitted():
+            await _serve(websocket, settings, store)
     except QueueFull:
         await websocket.send_json({"error": "busy", "retry_after_s": settings.retry_after_s})
         await websocket.close(code=1013)
-        return
+
+
+async def _serve(websocket: WebSocket, settings, store) -> None:
+    import torch
+    from starlette.concurrency import run_in_threadpool
+
     try:
         hello = await websocket.receive_json()
         if not isinstance(hello, dict):
             raise _Bad("the first message must be a JSON object with the rig")
-        hello["_header_key"] = websocket.headers.get("x-api-key")
-        tracker, model, prior = await run_in_threadpool(_open, hello, settings, store)
+        tracker, model, prior = await run_in_threadpool(_open, hello, websocket.headers.get("x-api-key"), settings,
+                                                        store)
         await websocket.send_json({"ready": True, "model": model, "prior": prior})
         frame = 0
         while True:
@@ -129,5 +131,3 @@ async def serve_stream(websocket: WebSocket, settings, store, gate) -> None:
     except (_Bad, ValueError) as e:
         await websocket.send_json({"error": str(e)})
         await websocket.close(code=1008)
-    finally:
-        place.__exit__(None, None, None)

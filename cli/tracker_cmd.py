@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from cli.common import CommandError, print_json
+from tracker.config import PRIORS
 
 # Sizes that train on a laptop CPU; the paper's sizes stay available.
 SIZES = {
@@ -41,7 +42,7 @@ def add_parser(sub) -> None:
     )
     train.add_argument("--part", choices=("body", "hand", "joint"), default="body")
     train.add_argument("--size", choices=tuple(SIZES), default="teacher")
-    train.add_argument("--prior", choices=("none", "height", "shape", "bones", "exemplar"), default="none")
+    train.add_argument("--prior", choices=PRIORS, default="none")
     train.add_argument("--prior-dropout", type=float, default=0.0, metavar="P",
                        help="withhold the prior from this share of windows, so one model runs with or without it")
     train.add_argument("--one-step", action="store_true", help="train at k = K only (one-step model without distillation)")
@@ -86,7 +87,7 @@ def add_parser(sub) -> None:
     who.add_argument("--profile-id", metavar="ID", help="an enrolled profile of the store (see `rewind profiles list`)")
     track.add_argument("--store", metavar="DIR", help="profile store for --profile-id (default: $REWIND_PROFILE_STORE "
                                                       "or ./profiles)")
-    track.add_argument("--prior", choices=("none", "height", "shape", "bones", "exemplar"),
+    track.add_argument("--prior", choices=PRIORS,
                        help="which prior of the profile conditions the tracker: each has its own shipped body "
                             "model; none tracks without (default: exemplar with a profile)")
     track.add_argument("--model", default="student",
@@ -149,10 +150,11 @@ def _model_file(path: str) -> Path:
 
 
 def _load_profile(path: str):
+    """The identity prior of a profile file, a bare prior, or a keypoint file holding one."""
     import json
 
     from body.identity import IdentityError, IdentityPrior
-    from body.keypoint_file import KeypointFileError, load_keypoints
+    from body.keypoint_file import KeypointFileError, parse_keypoints
     from enroll.store import PROFILE_FORMAT
 
     try:
@@ -160,17 +162,14 @@ def _load_profile(path: str):
     except (OSError, json.JSONDecodeError) as e:
         raise CommandError(f"--profile {path}: not a readable JSON file ({e})") from None
     if isinstance(data, dict) and data.get("format") == PROFILE_FORMAT:
-        try:
-            return IdentityPrior.from_dict(data.get("identity"))
-        except IdentityError as e:
-            raise CommandError(f"--profile {path}: {e}") from None
+        data = data.get("identity")
     try:
-        return IdentityPrior.load(path)
+        return IdentityPrior.from_dict(data)
     except IdentityError as first:
         try:
-            sequence = load_keypoints(path)
+            sequence = parse_keypoints(data, path)
         except KeypointFileError:
-            raise CommandError(str(first)) from None
+            raise CommandError(f"--profile {path}: {first}") from None
         if sequence.identity is None:
             raise CommandError(f"--profile {path}: a keypoint file without an identity") from None
         return sequence.identity
