@@ -5,7 +5,7 @@
     GET    /identities             the caller's profiles
     GET    /identities/{id}        one profile with its identity prior
     DELETE /identities/{id}        remove a profile and everything of it -> 204
-    POST   /track                  a clip (rig, poses, keypoints2d [, left, right]) -> keypoints
+    POST   /track                  a clip (rig, poses, left + right and/or keypoints2d) -> keypoints
     WS     /track/stream           live: per-frame 2D keypoints + camera poses -> keypoints
 
 Heavy requests pass a bounded queue (503 with Retry-After when full). Every error is a
@@ -35,11 +35,12 @@ from api.settings import Settings
 from api.uploads import read_image, read_json, read_media, read_npy, safe_stem
 from enroll.store import ProfileNotFound, ProfileStore, StoreError
 from tracker.config import PRIORS
-from tracker.pipeline import MODELS
+from tracker.pipeline import INPUTS, MODELS
 
 log = logging.getLogger(__name__)
 Prior = Literal[PRIORS]
 Model = Literal[MODELS]
+Input = Literal[INPUTS]
 
 
 class Health(BaseModel):
@@ -72,6 +73,7 @@ class TrackResult(BaseModel):
     timestamps: list[float]
     model: str
     prior: str
+    input: str = Field(description="what was tracked from: images or keypoints")
     frames: int
     seconds: float
     ms_per_frame: float
@@ -261,6 +263,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         model: Annotated[Model, Form()] = "student",
         seed: Annotated[int, Form(ge=0, le=2**31 - 1)] = 0,
         viz: Annotated[bool, Form(description="also return the visualisation video")] = False,
+        input: Annotated[Input | None, Form(description="track from the images (the image front-end) or from "
+                                                        "keypoints2d; default: images when given")] = None,
         who: str | None = Depends(owner),
     ):
         from synth.clip import ClipError, load_clip
@@ -279,34 +283,33 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                 clip = load_clip(root)
             except ClipError as e:
                 raise HTTPException(422, str(e)) from None
-            if clip.keypoints2d is None:
-                raise HTTPException(422, "keypoints2d: required (tracking from images needs the image front-end, "
-                                         "which this server does not have)")
             if len(clip) > settings.max_clip_frames:
                 raise HTTPException(413, f"{len(clip)} frames: at most {settings.max_clip_frames} per request")
-            return await _run(lambda: _track(clip, identity, prior, model, seed, viz))
+            return await _run(lambda: _track(clip, identity, prior, model, seed, viz, input))
 
-    def _track(clip, identity, prior, model, seed, viz):
+    def _track(clip, identity, prior, model, seed, viz, inputs):
         from body.keypoint_file import KeypointSequence
-        from tracker.pipeline import ModelError, shipped_cascade, track_clip
+        from tracker.pipeline import InputError, ModelError, clip_detections, shipped_cascade, track_clip
 
         start = time.perf_counter()
         try:
-            cascade = shipped_cascade(model, prior)
-            keypoints = track_clip(cascade, clip.rig, clip.keypoints2d, clip.camera_poses, identity,
+            detections, inputs = clip_detections(clip, inputs)
+            cascade = shipped_cascade(model, prior, inputs=inputs)
+            keypoints = track_clip(cascade, clip.rig, detections, clip.camera_poses, identity,
                                    use_prior=prior != "none", seed=seed)
-        except ModelError as e:
+        except (InputError, ModelError) as e:
             raise HTTPException(422, str(e)) from None
         seconds = time.perf_counter() - start
         used = "none" if identity is None or prior == "none" or cascade is None else cascade.prior
         out = {**KeypointSequence(keypoints, clip.timestamps, clip.fps).to_dict(), "model": model, "prior": used,
-               "frames": len(clip), "seconds": round(seconds, 4), "ms_per_frame": round(1000 * seconds / len(clip), 4)}
+               "input": inputs, "frames": len(clip), "seconds": round(seconds, 4),
+               "ms_per_frame": round(1000 * seconds / len(clip), 4)}
         if viz:
             import base64
 
             from tracker.visualize import write_video
 
-            video = write_video(clip.root / "viz.mp4", clip, keypoints)
+            video = write_video(clip.root / "viz.mp4", clip, keypoints, detections)
             out["viz_mp4_base64"] = base64.b64encode(video.read_bytes()).decode("ascii")
         return out
 

@@ -17,10 +17,11 @@ def build_parser() -> argparse.ArgumentParser:
             "height, and keeps 10 exemplar poses together with height, shape and bone lengths as a "
             "profile in the profile store. Give 10 or more full-body photos in varied natural poses "
             "(with more, the 10 most different poses are kept; with fewer, all of them). "
-            "Per-photo keypoints and depth come from sidecar files beside each photo: "
-            "NAME.keypoints.json ([u, v, score] per keypoint, in the toolkit's 56 layout, COCO 17, "
-            "COCO-WholeBody 133 or Sapiens 308) and optionally NAME.depth.npy (relative depth, any "
-            "scale and shift). The focal length comes from the photo's EXIF, else a 28 mm-equivalent "
+            "Per-photo keypoints and depth come from the shipped photo network (it finds the person, "
+            "their 56 keypoints with scores and their relative depth), or from sidecar files beside "
+            "each photo when there are any: NAME.keypoints.json ([u, v, score] per keypoint, in the "
+            "toolkit's 56 layout, COCO 17, COCO-WholeBody 133 or Sapiens 308) and optionally "
+            "NAME.depth.npy (relative depth, any scale and shift). The focal length comes from the photo's EXIF, else a 28 mm-equivalent "
             "lens is assumed. Photos are not kept unless --keep-photos."
         ),
         epilog="Example: enroll --photos ./me --height 1.75 --name alex --report me.png --json",
@@ -31,6 +32,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--store", metavar="DIR", help="profile store folder (default: $REWIND_PROFILE_STORE or ./profiles)")
     p.add_argument("--keep-photos", action="store_true", help="store copies of the photos with the profile")
     p.add_argument("--report", metavar="PNG", help="also draw the fitted keypoints over each photo into this image")
+    p.add_argument("--keypoints", choices=("auto", "sidecars", "network"), default="auto",
+                   help="where keypoints and depth come from: sidecar files, the photo network, or (auto, the "
+                        "default) the sidecars of each photo that has them and the network for the others")
     p.add_argument("--iterations", type=int, default=3000, help="optimiser iterations of the fit (default 3000)")
     p.add_argument("--json", action="store_true", help="print one JSON object describing the new profile")
     add_body_model_flags(p)
@@ -55,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--photos {e}") from None
     body = load_body_model(args.body_model, args.model_dir)
     result = enrol(photos, args.height, body, replace(FitConfig(), iterations=args.iterations),
-                   progress=not args.json)
+                   progress=not args.json, keypoints=args.keypoints)
     if args.report:
         from enroll.report import draw_report
 

@@ -81,6 +81,29 @@ def add_parser(sub) -> None:
     dataset.add_argument("--json", action="store_true", help="print a JSON summary")
     dataset.set_defaults(run=run_dataset)
 
+    frames = commands.add_parser(
+        "frames",
+        help="rendered images that train the image front-ends",
+        description=(
+            "Render the identities of one benchmark split as the image front-ends learn from them: "
+            "'ego', stereo frames of the head-mounted rig (a few per second of each identity's "
+            "clips, every clip in a room and light of its own) with the true 2D keypoints; "
+            "'photo', full-body enrolment-style photos in many natural poses with 2D keypoints, "
+            "depth and the body mask. Shards are memory-mappable; interrupted builds resume."
+        ),
+        epilog=("Example: rewind synth frames --kind ego --split train --out data/frames/ego-train "
+                "--config benchmarks/configs/synthetic.yaml"),
+    )
+    frames.add_argument("--kind", choices=("ego", "photo"), required=True, help="which front-end the images train")
+    frames.add_argument("--split", required=True, help="benchmark split whose identities are rendered (train, val, ...)")
+    frames.add_argument("--out", required=True, metavar="DIR", help="frame-set directory")
+    frames.add_argument("--config", required=True, metavar="BENCHMARK.yaml", help="the benchmark definition")
+    frames.add_argument("--identities", type=int, metavar="N", help="only the split's first N identities")
+    frames.add_argument("--per-identity", type=int, metavar="N",
+                        help="ego: frames per clip (2 clips per identity, default 48); photo: photos (default 25)")
+    frames.add_argument("--json", action="store_true", help="print a JSON summary")
+    frames.set_defaults(run=run_frames)
+
 
 def run_clip(args: argparse.Namespace) -> int:
     from body.models.anny_model import AnnyBody
@@ -174,4 +197,35 @@ def run_dataset(args: argparse.Namespace) -> int:
     else:
         for name, split in summary["splits"].items():
             print(f"{name}: {split['clips']} clips of {split['frames_per_clip']} frames in {split['shards']} shards")
+    return 0
+
+
+def run_frames(args: argparse.Namespace) -> int:
+    import json
+
+    from synth.dataset import BenchmarkConfig
+    from synth.frames import EgoFrameSet, PhotoFrameSet, build_ego_frames, build_photo_frames
+
+    if not Path(args.config).is_file():
+        raise CommandError(f"--config {args.config}: no such file")
+    config = BenchmarkConfig.load(args.config)
+    if args.split not in config.splits:
+        raise CommandError(f"--split {args.split}: not in {args.config} (it has {', '.join(config.splits)})")
+    split = config.splits[args.split]
+    count = split.identities if args.identities is None else args.identities
+    if not 0 < count <= split.identities:
+        raise CommandError(f"--identities {args.identities}: the split has {split.identities}")
+    if args.per_identity is not None and args.per_identity < 1:
+        raise CommandError(f"--per-identity {args.per_identity}: must be >= 1")
+    per = {} if args.per_identity is None else {"frames_per_clip" if args.kind == "ego" else "photos_per_identity":
+                                                 args.per_identity}
+    if args.kind == "ego":
+        out = build_ego_frames(args.out, EgoFrameSet(count, split.first_identity_seed, **per), config, not args.json)
+    else:
+        out = build_photo_frames(args.out, PhotoFrameSet(count, split.first_identity_seed, **per), config, not args.json)
+    summary = json.loads((out / "frames.json").read_text())
+    if args.json:
+        print_json({"out": str(out), "kind": args.kind, "frames": summary["frames"]})
+    else:
+        print(f"{out}: {summary['frames']} {args.kind} frames of {count} identities")
     return 0

@@ -27,6 +27,7 @@ def _training_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lr", type=float, default=5e-4, help="Adam learning rate (the paper's 5e-5 suits 2M steps)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--validate-every", type=int, default=250, metavar="N")
+    p.add_argument("--init", metavar="MODEL.pt", help="fine-tune: start from this checkpoint's weights (same model)")
 
 
 def add_parser(sub) -> None:
@@ -71,8 +72,9 @@ def add_parser(sub) -> None:
         "track",
         help="track a clip: 56 world keypoints per frame",
         description=(
-            "Read a clip directory (its 2D keypoints from keypoints2d.json) and write the tracked "
-            "whole-body keypoints as a keypoint sequence file. The REWIND models run causally (the same "
+            "Read a clip directory and write the tracked whole-body keypoints as a keypoint sequence "
+            "file. The 2D keypoints come from the clip's stereo images through the image front-end "
+            "(the egocentric heatmap network), or from its keypoints2d.json. The REWIND models run causally (the same "
             "numbers as streaming the clip frame by frame); --model triangulate is the per-frame stereo "
             "triangulation baseline."
         ),
@@ -96,6 +98,9 @@ def add_parser(sub) -> None:
     track.add_argument("--hand-model", metavar="MODEL.pt",
                        help="the hand model to cascade after a body model given as a path (the shipped ones "
                             "come in pairs)")
+    track.add_argument("--input", choices=("images", "keypoints"),
+                       help="track from the clip's stereo images (the image front-end finds the 2D keypoints) or "
+                            "from its keypoints2d.json (default: images when the clip has them)")
     track.add_argument("--seed", type=int, default=0, help="diffusion noise seed")
     track.add_argument("--viz", metavar="OUT.mp4", help="also write a video: both views with the projected skeleton "
                                                         "beside a 3D view of it")
@@ -123,7 +128,7 @@ def run_train(args: argparse.Namespace) -> int:
     else:
         model = DenoiserConfig(part=args.part, prior=args.prior, prior_dropout=args.prior_dropout,
                                diffusion=not args.no_diffusion, **SIZES[args.size])
-    checkpoint = train(args.out, model, _train_config(args, args.one_step))
+    checkpoint = train(args.out, model, _train_config(args, args.one_step), init_path=args.init)
     print(f"wrote {checkpoint}")
     return 0
 
@@ -136,7 +141,8 @@ def run_distill(args: argparse.Namespace) -> int:
 
     teacher, _ = load_checkpoint(args.teacher)
     model = replace(teacher.config, **SIZES[args.size])
-    checkpoint = train(args.out, model, _train_config(args, one_step=True), teacher_path=args.teacher)
+    checkpoint = train(args.out, model, _train_config(args, one_step=True), teacher_path=args.teacher,
+                       init_path=args.init)
     print(f"wrote {checkpoint}")
     return 0
 
@@ -180,11 +186,16 @@ def run_track(args: argparse.Namespace) -> int:
 
     from body.keypoint_file import KeypointSequence, save_keypoints
     from synth.clip import load_clip
-    from tracker.pipeline import MODELS, ModelError, load_cascade, shipped_cascade, track_clip
+    from tracker.pipeline import MODELS, InputError, ModelError, clip_detections, load_cascade, shipped_cascade, track_clip
 
     clip = load_clip(args.clip)
-    if clip.keypoints2d is None:
-        raise CommandError(f"{args.clip}: no keypoints2d.json (tracking from images needs the image front-end)")
+    torch.set_num_threads(2)  # the image network's convolutions use both cores
+    start = time.perf_counter()
+    try:
+        detections, inputs = clip_detections(clip, args.input)
+    except InputError as e:
+        raise CommandError(str(e)) from None
+    detect_seconds = time.perf_counter() - start
     if args.profile_id:
         from enroll.store import ProfileStore, StoreError
 
@@ -196,7 +207,7 @@ def run_track(args: argparse.Namespace) -> int:
         prior = _load_profile(args.profile) if args.profile else None
     try:
         if args.model in MODELS:
-            cascade = shipped_cascade(args.model, args.prior)
+            cascade = shipped_cascade(args.model, args.prior, inputs=inputs)
         else:
             cascade = load_cascade(_model_file(args.model), args.hand_model and _model_file(args.hand_model))
             if args.prior not in (None, "none", cascade.prior):
@@ -204,7 +215,7 @@ def run_track(args: argparse.Namespace) -> int:
         # a frame is many small operations: one thread beats a pool that spins between them
         torch.set_num_threads(1)
         start = time.perf_counter()
-        keypoints = track_clip(cascade, clip.rig, clip.keypoints2d, clip.camera_poses, prior,
+        keypoints = track_clip(cascade, clip.rig, detections, clip.camera_poses, prior,
                                use_prior=args.prior != "none", seed=args.seed)
     except ModelError as e:
         raise CommandError(str(e)) from None
@@ -213,11 +224,14 @@ def run_track(args: argparse.Namespace) -> int:
     if args.viz:
         from tracker.visualize import write_video
 
-        write_video(args.viz, clip, keypoints)
-    summary = {"out": args.out, "viz": args.viz, "frames": len(clip), "model": args.model, "seconds": round(seconds, 3),
-               "ms_per_frame": round(1000 * seconds / len(clip), 3)}
+        write_video(args.viz, clip, keypoints, detections)
+    summary = {"out": args.out, "viz": args.viz, "frames": len(clip), "model": args.model, "input": inputs,
+               "detect_seconds": round(detect_seconds, 3), "seconds": round(seconds, 3),
+               "ms_per_frame": round(1000 * seconds / len(clip), 3),
+               "detect_ms_per_frame": round(1000 * detect_seconds / len(clip), 3)}
     if args.json:
         print_json(summary)
     else:
-        print(f"wrote {args.out}: {len(clip)} frames, {summary['ms_per_frame']:.2f} ms per frame")
+        print(f"wrote {args.out}: {len(clip)} frames from {inputs}, {summary['detect_ms_per_frame']:.2f} ms per frame "
+              f"for the 2D keypoints and {summary['ms_per_frame']:.2f} ms per frame for the cascade")
     return 0

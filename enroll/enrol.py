@@ -39,16 +39,17 @@ def check_height(height_m: float) -> None:
 
 
 def enrol(photos: str | Path | list[Path], height_m: float, body=None, config: FitConfig = FitConfig(),
-          progress: bool = True) -> Enrolment:
+          progress: bool = True, keypoints: str = "auto") -> Enrolment:
     """Fit the person of `photos` (a folder or a list of image files) of the given height;
-    nothing is written anywhere."""
+    nothing is written anywhere. `keypoints`: where each photo's keypoints come from
+    (see `enroll.photos.load_photo`)."""
     from body.models import load_body_model
 
     check_height(height_m)
     paths = photo_files(photos) if isinstance(photos, (str, Path)) else list(photos)
     if not paths:
         raise EnrolmentError("no photos given")
-    loaded = [load_photo(p) for p in paths]
+    loaded = [load_photo(p, keypoints) for p in paths]
     body = body or load_body_model("anny")
     start = time.perf_counter()
     try:
@@ -76,6 +77,7 @@ def enrol(photos: str | Path | list[Path], height_m: float, body=None, config: F
         "height_m": height_m,
         "focal_length_from": sorted({p.focal_source for p in loaded}),
         "photos_with_depth": sum(p.depth is not None for p in loaded),
+        "keypoints_from": sorted({p.keypoint_source for p in loaded}),
         "seconds": round(seconds, 2),
         "warnings": warnings,
     }

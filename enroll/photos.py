@@ -29,6 +29,7 @@ from enroll.layouts import LayoutError, detect_layout
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".webp")
 DEFAULT_FOCAL_35MM = 28.0
+KEYPOINT_SOURCES = ("auto", "sidecars", "network")
 MIN_KEYPOINTS = 6  # scored keypoints a photo needs to constrain a pose
 # EXIF tags
 _FOCAL_LENGTH, _FOCAL_35MM, _PLANE_X_RES, _PLANE_UNIT = 0x920A, 0xA405, 0xA20E, 0xA210
@@ -48,6 +49,7 @@ class Photo:
     focal_source: str  # "exif" or "default"
     keypoints: np.ndarray  # (56, 3) u, v (pixels), score in [0, 1]
     depth: np.ndarray | None  # (H, W) float32, NaN where unknown
+    keypoint_source: str = "sidecar"  # or "network"
 
     @property
     def intrinsics(self) -> tuple[float, float, float, float]:
@@ -151,18 +153,46 @@ def read_depth(path: Path, width: int, height: int) -> np.ndarray:
     return depth
 
 
-def load_photo(path: str | Path) -> Photo:
-    """One photo with its sidecars; PhotoError naming the file when it cannot be used."""
+def load_photo(path: str | Path, keypoints: str = "auto") -> Photo:
+    """One photo with its keypoints and depth; PhotoError naming the file when it cannot
+    be used. `keypoints`: "sidecars" reads them from the files beside it, "network" from
+    the photo network (`enroll.photo_frontend`), "auto" the sidecars when there are
+    any, else the network."""
+    if keypoints not in KEYPOINT_SOURCES:
+        raise ValueError(f"keypoints {keypoints!r}: expected one of {', '.join(KEYPOINT_SOURCES)}")
     path = Path(path)
     width, height, focal = read_image_info(path)
     stem = path.with_suffix("")
     keypoint_file = stem.with_name(stem.name + ".keypoints.json")
-    if not keypoint_file.is_file():
+    depth_file = stem.with_name(stem.name + ".depth.npy")
+    if keypoints == "network" or (keypoints == "auto" and not keypoint_file.is_file()):
+        points, depth = _estimate(path)
+        source = "network"
+    elif not keypoint_file.is_file():
         raise PhotoError(f"{path.name}: no keypoints; put {keypoint_file.name} beside it (2D whole-body keypoints "
                          f"from a pose estimator, see `enroll --help`)")
-    keypoints = read_keypoints(keypoint_file)
-    depth_file = stem.with_name(stem.name + ".depth.npy")
-    depth = read_depth(depth_file, width, height) if depth_file.is_file() else None
-    source = "exif" if focal else "default"
+    else:
+        points = read_keypoints(keypoint_file)
+        depth = read_depth(depth_file, width, height) if depth_file.is_file() else None
+        source = "sidecar"
+    focal_source = "exif" if focal else "default"
     focal = focal or DEFAULT_FOCAL_35MM * math.hypot(width, height) / FULL_FRAME_DIAGONAL_MM
-    return Photo(path, width, height, focal, source, keypoints, depth)
+    return Photo(path, width, height, focal, focal_source, points, depth, source)
+
+
+def _estimate(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    import cv2
+
+    from enroll.photo_frontend import NoPersonError, PhotoFrontEnd
+
+    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if image is None:
+        raise PhotoError(f"{path.name}: not a readable image")
+    try:
+        points, depth = PhotoFrontEnd.load().estimate(image)
+    except NoPersonError as e:
+        raise PhotoError(f"{path.name}: {e}") from None
+    if (points[:, 2] > 0).sum() < MIN_KEYPOINTS:
+        raise PhotoError(f"{path.name}: the photo network found fewer than {MIN_KEYPOINTS} keypoints; "
+                         "no person to fit")
+    return points, (depth if np.isfinite(depth).any() else None)

@@ -25,7 +25,7 @@ import shutil
 import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -34,6 +34,10 @@ from body.cameras import save_rig
 from body.identity import IdentityPrior
 from synth.observations import DetectorNoise
 from synth.rig import PoseNoise, default_rig
+
+if TYPE_CHECKING:
+    from synth.motion import Motion
+    from synth.simulate import SimulatedClip
 
 FIELDS = ("keypoints", "camera_poses", "detections", "visible", "identity_seed", "clip_seed", "source")
 
@@ -67,7 +71,14 @@ class BenchmarkConfig:
     def load(cls, path: str | Path) -> BenchmarkConfig:
         import yaml
 
-        data = yaml.safe_load(Path(path).read_text())
+        try:
+            return cls.from_dict(yaml.safe_load(Path(path).read_text()))
+        except ValueError as e:
+            raise ValueError(f"{path}: {e}") from None
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> BenchmarkConfig:
+        data = dict(data)
         try:
             splits = {
                 name: SplitConfig(**{k: tuple(v) if k == "sources" else v for k, v in split.items()})
@@ -80,7 +91,7 @@ class BenchmarkConfig:
                 **data,
             )
         except (TypeError, KeyError, AttributeError) as e:
-            raise ValueError(f"{path}: not a benchmark config ({e})") from None
+            raise ValueError(f"not a benchmark config ({e})") from None
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -126,26 +137,33 @@ class ClipMaker:
             self._priors[seed] = self.identity(seed).prior(self.body)
         return self._priors[seed]
 
-    def make(self, identity_seed: int, clip_seed: int, frames: int, sources: tuple[str, ...]) -> dict[str, Any]:
+    def motion(self, identity_seed: int, clip_seed: int, frames: int, sources: tuple[str, ...]) -> tuple[Motion, str]:
+        """The clip's motion performed by the identity, and its source ("procedural" or a
+        BVH file name)."""
         from synth.retarget import bvh_motion
-        from synth.simulate import SimulationConfig, simulate
 
         identity = self.identity(identity_seed)
         rng = np.random.default_rng([identity_seed, 7, clip_seed])
-        motion, source = None, "procedural"
         if "bvh" in sources and self.bvh_files and rng.random() < self.config.bvh_fraction:
             path = self.bvh_files[rng.integers(len(self.bvh_files))]
             candidate = bvh_motion(self.body, identity, None, clip_seed, path)
             if len(candidate) >= frames:
                 start = int(rng.integers(len(candidate) - frames + 1))
-                motion, source = candidate.window(start, start + frames), path.name
-        if motion is None:
-            motion = identity.natural_motion(self.body, frames / self.config.fps, clip_seed)
-        sim = simulate(
-            self.body, identity, motion, clip_seed,
+                return candidate.window(start, start + frames), path.name
+        return identity.natural_motion(self.body, frames / self.config.fps, clip_seed), "procedural"
+
+    def simulate(self, identity_seed: int, clip_seed: int, motion: Motion, render: bool) -> SimulatedClip:
+        from synth.simulate import SimulationConfig, simulate
+
+        return simulate(
+            self.body, self.identity(identity_seed), motion, clip_seed,
             SimulationConfig(pose_noise=self.config.pose_noise, detector=self.config.detector),
-            rig=self.rig, render=self.config.render, prior=self.prior(identity_seed),
+            rig=self.rig, render=render, prior=self.prior(identity_seed),
         )
+
+    def make(self, identity_seed: int, clip_seed: int, frames: int, sources: tuple[str, ...]) -> dict[str, Any]:
+        motion, source = self.motion(identity_seed, clip_seed, frames, sources)
+        sim = self.simulate(identity_seed, clip_seed, motion, self.config.render)
         return {
             "keypoints": sim.keypoints.astype(np.float32),
             "camera_poses": sim.camera_poses.astype(np.float32),

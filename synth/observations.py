@@ -128,6 +128,11 @@ class DetectorNoise:
     edge_confidence_drop: float = 0.35  # lost at the image-circle edge
     occluded_confidence_drop: float = 0.5  # lost when hidden
     confidence_jitter: float = 0.05
+    # what a real network adds (fitted by `tracker.calibration`); the defaults leave it out
+    hand_sigma_scale: float = 1.0  # 2D noise of the finger keypoints relative to the body's
+    hand_dropout: float = 0.0  # added probability that a visible finger keypoint is missed
+    outlier_rate: float = 0.0  # share of detections that land far off (a confused limb, a wrong finger)
+    outlier_sigma: float = 0.0  # px, the spread of those
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
@@ -146,7 +151,10 @@ class DetectorNoise:
         circle = np.array([0.5 * min(c.width, c.height) for c in rig.cameras])  # (V,)
         edge = np.clip(np.linalg.norm(uv - centre[:, None], axis=-1) / circle[:, None], 0, 1) ** 2
         hidden = occluded.astype(float)
-        sigma = self.pixel_sigma + self.edge_sigma * edge + self.occluded_sigma * hidden
+        finger = np.zeros(uv.shape[-2], dtype=bool)
+        finger[skeleton.NUM_BODY:] = True
+        sigma = (self.pixel_sigma + self.edge_sigma * edge + self.occluded_sigma * hidden) * np.where(
+            finger, self.hand_sigma_scale, 1.0)
         noisy = uv + rng.normal(size=uv.shape) * sigma[..., None]
         conf = (
             self.confidence
@@ -154,7 +162,11 @@ class DetectorNoise:
             - self.occluded_confidence_drop * hidden
             + rng.normal(scale=self.confidence_jitter, size=edge.shape)
         )
-        missed = rng.random(edge.shape) < np.where(occluded, self.occluded_dropout, self.dropout)
+        dropout = np.where(occluded, self.occluded_dropout, self.dropout + np.where(finger, self.hand_dropout, 0.0))
+        missed = rng.random(edge.shape) < dropout
+        if self.outlier_rate > 0:  # drawn only when modelled, so the default noise stays as it was
+            far = rng.random(edge.shape) < self.outlier_rate
+            noisy = np.where(far[..., None], uv + rng.normal(size=uv.shape) * self.outlier_sigma, noisy)
         detected = in_view & ~missed
         out = np.concatenate([noisy, np.clip(conf, 0.01, 1.0)[..., None]], axis=-1)
         out[~detected] = 0.0

@@ -75,10 +75,14 @@ def photo_camera(keypoints: np.ndarray, rng: np.random.Generator, config: PhotoC
 def relative_depth(camera: PinholeCamera, view, rng: np.random.Generator) -> np.ndarray:
     """What a monocular depth estimator gives: the body's depth along the optical axis
     under an unknown scale and shift, NaN off the body."""
-    v, u = np.mgrid[:camera.height, :camera.width]
-    along_axis = view.depth / np.sqrt(1 + ((u - camera.cx) / camera.fx) ** 2 + ((v - camera.cy) / camera.fy) ** 2)
     scale, shift = rng.uniform(0.5, 2.0), rng.uniform(-1.0, 1.0)
-    return np.where(view.body_mask, scale * along_axis + shift, np.nan).astype(np.float32)
+    return np.where(view.body_mask, scale * axis_depth(camera, view) + shift, np.nan).astype(np.float32)
+
+
+def axis_depth(camera: PinholeCamera, view) -> np.ndarray:
+    """(H, W) depth along the optical axis (m) of a rendered view's ray distances."""
+    v, u = np.mgrid[:camera.height, :camera.width]
+    return view.depth / np.sqrt(1 + ((u - camera.cx) / camera.fx) ** 2 + ((v - camera.cy) / camera.fy) ** 2)
 
 
 def write_jpeg(path: Path, image: np.ndarray, focal_px: float, quality: int) -> None:

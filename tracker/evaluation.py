@@ -56,10 +56,11 @@ def split_clips(root: str | Path, split: str):
 
 
 def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_clips: int | None = None,
-             piece_frames: int | None = None) -> dict[str, float]:
+             piece_frames: int | None = None, detections: list[np.ndarray] | None = None) -> dict[str, float]:
     """Mean metrics (mm) of `method` over the clips of `split` and `seeds` sampling seeds;
     with `piece_frames`, each clip is tracked as independent pieces of that length (the
-    reference for length generalisation)."""
+    reference for length generalisation). `detections`: per clip (T, 2, 56, 3), in place
+    of the split's simulated ones (e.g. the image front-end's on the rendered clips)."""
     rig = load_rig(Path(root) / "rig.json")
     priors = {int(s): IdentityPrior.from_dict(p) for s, p in json.loads((Path(root) / split / "identities.json").read_text()).items()}
     if method.exemplar_noise_m > 0:
@@ -69,18 +70,19 @@ def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_c
         totals, frames = {}, 0
         tracker = None if method.body is None else Tracker(method.body, method.hand, rig, method.body_steps,
                                                            method.hand_steps, seed)
-        for k, (detections, poses, keypoints, identity) in enumerate(split_clips(root, split)):
+        for k, (simulated, poses, keypoints, identity) in enumerate(split_clips(root, split)):
             if max_clips is not None and k >= max_clips:
                 break
-            pieces = range(0, len(detections), piece_frames or len(detections))
+            observed = simulated if detections is None else detections[k]
+            pieces = range(0, len(observed), piece_frames or len(observed))
             if tracker is None:
-                pred = torch.as_tensor(triangulate(detections, poses, rig))
+                pred = torch.as_tensor(triangulate(observed, poses, rig))
             else:
                 parts = []
                 for start in pieces:
                     tracker.reset(priors[identity] if method.use_prior else None)
-                    window = slice(start, start + (piece_frames or len(detections)))
-                    parts.append(tracker.run_offline(torch.as_tensor(detections[window]),
+                    window = slice(start, start + (piece_frames or len(observed)))
+                    parts.append(tracker.run_offline(torch.as_tensor(observed[window]),
                                                      torch.as_tensor(poses[window])).double())
                 pred = torch.cat(parts)
             metrics = all_metrics(pred, torch.as_tensor(keypoints, dtype=torch.float64))

@@ -4,7 +4,8 @@ and the benchmarks share.
 `student` and `teacher` are the shipped cascades (`tracker/checkpoints/`): the body
 model of the chosen prior (the exemplar model also runs without one) and the hand model.
 `perframe` is the per-frame regression baseline, `triangulate` the stereo triangulation
-baseline (no network).
+baseline (no network). Tracking from images uses, where shipped, the models fine-tuned on
+the image front-end's calibrated noise (`*-images.pt`).
 """
 
 from __future__ import annotations
@@ -25,10 +26,15 @@ from tracker.networks import Denoiser
 
 SHIPPED = Path(__file__).resolve().parent / "checkpoints"
 MODELS = ("student", "teacher", "perframe", "triangulate")
+INPUTS = ("images", "keypoints")
 
 
 class ModelError(ValueError):
     """A model or prior that cannot be used; the message says why."""
+
+
+class InputError(ValueError):
+    """A clip that cannot give the input asked for; the message says why."""
 
 
 @dataclass(frozen=True)
@@ -55,8 +61,9 @@ def load_cascade(body_path: Path, hand_path: Path | None) -> Cascade:
                    hand_info.get("sample_steps", 10))
 
 
-def shipped_cascade(model: str = "student", prior: str | None = None, directory: Path = SHIPPED) -> Cascade | None:
-    """The shipped models of `model` for `prior` (None for `triangulate`)."""
+def shipped_cascade(model: str = "student", prior: str | None = None, directory: Path = SHIPPED,
+                    inputs: str = "keypoints") -> Cascade | None:
+    """The shipped models of `model` for `prior` and `inputs` (None for `triangulate`)."""
     if model not in MODELS:
         raise ModelError(f"model {model!r}: expected one of {', '.join(MODELS)}")
     if prior is not None and prior not in PRIORS:
@@ -71,6 +78,9 @@ def shipped_cascade(model: str = "student", prior: str | None = None, directory:
         suffix = f"-{prior}" if prior in ("height", "shape", "bones") else ""
         names = (f"body-{model}{suffix}", f"hand-{model}")
     paths = [None if n is None else directory / f"{n}.pt" for n in names]
+    if inputs == "images":
+        paths = [p if p is None or not p.with_name(p.stem + "-images.pt").is_file() else p.with_name(p.stem + "-images.pt")
+                 for p in paths]
     missing = [p.name for p in paths if p is not None and not p.is_file()]
     if missing:
         raise ModelError(f"no shipped checkpoint {', '.join(missing)} in {directory} "
@@ -94,3 +104,30 @@ def track_clip(cascade: Cascade | None, rig: StereoRig, keypoints2d: np.ndarray,
     with torch.no_grad():
         tracker.reset(prior if use_prior else None)
         return tracker.run_offline(torch.as_tensor(keypoints2d), torch.as_tensor(camera_poses)).double().numpy()
+
+
+def clip_detections(clip, inputs: str | None = None) -> tuple[np.ndarray, str]:
+    """(T, 2, 56, 3) detections of a clip (`synth.clip.Clip`) and where they came from:
+    "images" runs the image front-end on its stereo frames, "keypoints" reads its
+    keypoints2d.json; None takes the images when the clip has them."""
+    from tracker.frontend import EgoFrontEnd, FrontEndError
+
+    if inputs is None:
+        inputs = "images" if clip.images is not None else "keypoints"
+    if inputs not in INPUTS:
+        raise InputError(f"input {inputs!r}: expected one of {', '.join(INPUTS)}")
+    if inputs == "keypoints":
+        if clip.keypoints2d is None:
+            raise InputError(f"{clip.root}: no keypoints2d.json to track from (its images can be tracked with "
+                             "the image front-end)" if clip.images is not None else
+                             f"{clip.root}: neither images nor keypoints2d.json to track from")
+        return clip.keypoints2d, inputs
+    if clip.images is None:
+        raise InputError(f"{clip.root}: no images to track from (left.mp4 and right.mp4, or left/ and right/)")
+    try:
+        detections = EgoFrontEnd.load().detect_stream(zip(clip.frames("left"), clip.frames("right")), clip.rig)
+    except FrontEndError as e:
+        raise InputError(f"{clip.root}: {e}") from None
+    if len(detections) != len(clip):
+        raise InputError(f"{clip.root}: {len(detections)} stereo frames could be read, but poses.json has {len(clip)}")
+    return detections, inputs

@@ -154,8 +154,9 @@ def validate(model: Denoiser, loader, rig: StereoRig, schedule: NoiseSchedule, s
 
 
 def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, teacher_path: str | None = None,
-          diffusion: DiffusionConfig = DiffusionConfig(), progress: bool = True) -> Path:
-    """Train (or resume) into `out/model.pt`; returns the checkpoint path."""
+          diffusion: DiffusionConfig = DiffusionConfig(), progress: bool = True, init_path: str | None = None) -> Path:
+    """Train (or resume) into `out/model.pt`; returns the checkpoint path. `init_path`:
+    start from that checkpoint's weights (fine-tuning; its model config must match)."""
     from tqdm import tqdm
 
     out = Path(out)
@@ -176,6 +177,11 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
 
     model = Denoiser(model_config)
     set_target_statistics(model, train_set, rig)
+    if init_path:
+        initial, _ = load_checkpoint(init_path)
+        if initial.config != model_config:
+            raise ValueError(f"{init_path} holds another model ({initial.config}), not {model_config}")
+        model.load_state_dict(initial.state_dict())
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     step = 0
     if checkpoint.exists():
@@ -196,6 +202,7 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
         "data_summary": json.loads((Path(config.data) / "dataset.json").read_text()).get("splits")
         if (Path(config.data) / "dataset.json").exists() else None,
         "teacher": teacher_path,
+        "init": init_path,
         "teacher_code_version": teacher_info.get("code_version") if teacher_info else None,
         "train_config": config.to_dict(),
         "diffusion_config": diffusion.to_dict(),

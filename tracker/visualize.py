@@ -58,8 +58,9 @@ def _skeleton_panel(local):
     return canvas
 
 
-def write_video(path: str | Path, clip, keypoints: np.ndarray) -> Path:
-    """Render `keypoints (T, 56, 3)` tracked from `clip` into an MP4 at the clip's rate."""
+def write_video(path: str | Path, clip, keypoints: np.ndarray, detections: np.ndarray | None = None) -> Path:
+    """Render `keypoints (T, 56, 3)` tracked from `clip` into an MP4 at the clip's rate,
+    over the 2D `detections (T, 2, 56, 3)` they were tracked from (default: the clip's)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), clip.fps, (3 * PANEL, PANEL))
@@ -68,7 +69,8 @@ def write_video(path: str | Path, clip, keypoints: np.ndarray) -> Path:
     frames = local_frames(device_poses(torch.as_tensor(clip.camera_poses), clip.rig))
     local = to_local(torch.as_tensor(keypoints, dtype=frames.dtype), frames).numpy()
     views = [clip.frames(v) for v in ("left", "right")] if clip.images else [itertools.repeat(None)] * 2
-    detections = clip.keypoints2d if clip.keypoints2d is not None else np.zeros((len(clip), 2, 56, 3))
+    if detections is None:
+        detections = clip.keypoints2d if clip.keypoints2d is not None else np.zeros((len(clip), 2, 56, 3))
     try:
         for t, left, right in zip(range(len(clip)), *views):
             panels = [_view_panel(image, camera, clip.camera_poses[t, k], keypoints[t], detections[t, k])

@@ -1,0 +1,160 @@
+"""The image front-end on the Table 1 test split: its 2D errors per view, and tracking
+from its detections against tracking from the simulated keypoints.
+
+Every test clip of the benchmark is rendered again (the same motion, identity and camera
+poses as the stored clip; the stored keypoints are checked to match), the egocentric
+heatmap network finds the keypoints in both views, and the REWIND students track from
+them. The detections are cached under data/frontend-cache/, keyed by the front-end's
+checkpoint, so rerunning with other trackers does not render again.
+
+    python -m benchmarks.frontend --seeds 5
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import json
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+CHECKPOINTS = ROOT / "tracker" / "checkpoints"
+
+
+def rendered_detections(data: Path, split: str, frontend_path: Path, max_clips: int | None, cache: Path) -> dict:
+    """Per clip: the front-end's detections (T, 2, 56, 3) and the true uv, in_view and
+    occluded of the rendered clip, stacked over clips."""
+    from synth.dataset import BenchmarkConfig, ClipMaker
+    from tracker.frontend import EgoFrontEnd
+
+    digest = hashlib.sha256(frontend_path.read_bytes()).hexdigest()[:12]
+    file = cache / f"{split}-{max_clips or 'all'}-{digest}.npz"
+    if file.is_file():
+        return dict(np.load(file))
+    config = BenchmarkConfig.from_dict(json.loads((data / "dataset.json").read_text())["config"])
+    maker = ClipMaker(config)
+    frontend = EgoFrontEnd.load(frontend_path)
+    out = {key: [] for key in ("detections", "uv", "in_view", "occluded")}
+    shards = sorted(p for p in (data / split).glob("shard-[0-9]*") if not p.name.endswith(".partial"))
+    clips = [(shard, n) for shard in shards for n in range(len(np.load(shard / "clip_seed.npy")))][:max_clips]
+    from tqdm import tqdm
+
+    for shard, n in tqdm(clips, desc="render + detect", unit="clip"):
+        identity_seed = int(np.load(shard / "identity_seed.npy")[n])
+        clip_seed = int(np.load(shard / "clip_seed.npy")[n])
+        stored = np.load(shard / "keypoints.npy", mmap_mode="r")[n]
+        sources = tuple(config.splits[split].sources)
+        motion, _ = maker.motion(identity_seed, clip_seed, len(stored), sources)
+        sim = maker.simulate(identity_seed, clip_seed, motion, render=True)
+        if not np.allclose(sim.keypoints, stored, atol=1e-4):
+            raise RuntimeError(f"{shard.name}[{n}]: the rendered clip does not match the stored one")
+        out["detections"].append(frontend.detect_stream(zip(sim.images["left"], sim.images["right"]), maker.rig))
+        for key in ("uv", "in_view", "occluded"):
+            out[key].append(sim.observations[key])
+    result = {key: np.stack(value) for key, value in out.items()}
+    cache.mkdir(parents=True, exist_ok=True)
+    np.savez(file, **result)
+    return result
+
+
+def view_errors(found: dict) -> dict:
+    """2D error and PCK (rig pixels) per view, over keypoints in view and over the visible
+    ones; a missed keypoint counts as a miss for PCK and is left out of the mean error."""
+    from vision.evaluation import PCK_PIXELS
+
+    det, uv, in_view, occ = found["detections"], found["uv"], found["in_view"], found["occluded"]
+    out = {}
+    for v, view in enumerate(("left", "right")):
+        d, t = det[:, :, v].reshape(-1, 56, 3), uv[:, :, v].reshape(-1, 56, 2)
+        iv, oc = in_view[:, :, v].reshape(-1, 56), occ[:, :, v].reshape(-1, 56)
+        error = np.linalg.norm(d[..., :2] - t, axis=-1)
+        detected = d[..., 2] > 0
+        for subset, mask in (("in_view", iv), ("visible", iv & ~oc)):
+            for part, keys in (("body", slice(0, 16)), ("hands", slice(16, 56))):
+                m, e, hit = mask[:, keys], error[:, keys], detected[:, keys]
+                row = {"mean_px": float(e[m & hit].mean()), "median_px": float(np.median(e[m & hit])),
+                       "detected": float(hit[m].mean())}
+                for threshold in PCK_PIXELS:
+                    row[f"pck@{threshold:g}px"] = float(((e <= threshold) & hit)[m].mean())
+                out[f"{view}/{subset}/{part}"] = {k: round(x, 4) for k, x in row.items()}
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    import torch
+
+    from cli.benchmark_cmd import COLUMNS, _cascade
+    from tracker.evaluation import Method, evaluate
+    from tracker.frontend import SHIPPED
+
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--data", default="data/synthetic")
+    p.add_argument("--split", default="test")
+    p.add_argument("--frontend", default=str(SHIPPED.relative_to(ROOT)))
+    p.add_argument("--checkpoints", default=str(CHECKPOINTS.relative_to(ROOT)))
+    p.add_argument("--seeds", type=int, default=5)
+    p.add_argument("--max-clips", type=int)
+    p.add_argument("--cache", default="data/frontend-cache")
+    p.add_argument("--out", default="benchmarks/results/frontend")
+    args = p.parse_args(argv)
+    torch.set_num_threads(2)
+    data, checkpoints = Path(args.data), Path(args.checkpoints)
+    found = rendered_detections(data, args.split, Path(args.frontend), args.max_clips, Path(args.cache))
+    errors = view_errors(found)
+    torch.set_num_threads(1)
+    images = list(found["detections"])
+    rows = []
+    for label, method, detections in (
+        ("Triangulation, from simulated keypoints", Method("triangulate", deterministic=True), None),
+        ("Triangulation, from images", Method("triangulate", deterministic=True), images),
+        ("REWIND student, from simulated keypoints", _cascade(checkpoints, "body-student", "hand-student"), None),
+        ("REWIND student, from images", _cascade(checkpoints, "body-student", "hand-student"), images),
+        ("REWIND student fine-tuned on calibrated noise, from images",
+         _cascade(checkpoints, "body-student-images", "hand-student-images"), images),
+        ("REWIND student fine-tuned on calibrated noise, from simulated keypoints",
+         _cascade(checkpoints, "body-student-images", "hand-student-images"), None),
+    ):
+        if method is None:
+            rows.append({"method": label, "missing": "no checkpoint"})
+            continue
+        metrics = evaluate(method, data, args.split, args.seeds, args.max_clips, detections=detections)
+        rows.append({"method": label, **{k: round(v, 2) for k, v in metrics.items()}})
+        print(f"{label:70s} " + "  ".join(f"{metrics[c]:7.1f}" for c in COLUMNS))
+    from synth.dataset import code_version
+
+    command = (f"python -m benchmarks.frontend --data {args.data} --split {args.split} --frontend {args.frontend} "
+               f"--checkpoints {args.checkpoints} --seeds {args.seeds}"
+               + (f" --max-clips {args.max_clips}" if args.max_clips else ""))
+    report = {"title": "Image front-end on the synthetic test split", "command": command,
+              "code_version": code_version(), "clips": int(len(images)), "frames": int(sum(len(d) for d in images)),
+              "view_errors": errors, "rows": rows}
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(f"{args.out}.json").write_text(json.dumps(report, indent=1) + "\n")
+    Path(f"{args.out}.md").write_text(_markdown(report))
+    print(f"wrote {args.out}.json and {args.out}.md")
+    return 0
+
+
+def _markdown(report: dict) -> str:
+    lines = [f"# {report['title']}", "", f"`{report['command']}`", "",
+             f"{report['clips']} clips, {report['frames']} stereo frames.", "",
+             "## 2D keypoints per view (rig pixels, 256 x 256)", "",
+             "| View / keypoints / part | mean px | median px | detected | PCK@5px | PCK@10px |", "|---|---|---|---|---|---|"]
+    for key, row in report["view_errors"].items():
+        lines.append(f"| {key} | {row['mean_px']:.2f} | {row['median_px']:.2f} | {row['detected']:.3f} | "
+                     f"{row['pck@5px']:.3f} | {row['pck@10px']:.3f} |")
+    lines += ["", "## Tracking (mm, mean over seeds)", "", "| Method | MPJPE body | PA-MPJPE body | MPJPE hand | "
+              "PA-MPJPE hand | Bone Err. | Foot Skate |", "|---|---|---|---|---|---|---|"]
+    for row in report["rows"]:
+        if "missing" in row:
+            lines.append(f"| {row['method']} | (no checkpoint) | | | | | |")
+            continue
+        lines.append(f"| {row['method']} | " + " | ".join(f"{row[c]:.1f}" for c in (
+            "mpjpe_body", "pa_mpjpe_body", "mpjpe_hand", "pa_mpjpe_hand", "bone_err", "foot_skate")) + " |")
+    return "\n".join(lines) + "\n"
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,35 @@
+"""The file under every checkpoint of the toolkit: a torch payload written atomically,
+read back with a check of its format, and the command line that made it."""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import torch
+
+
+def save_payload(path: str | Path, payload: dict[str, Any]) -> None:
+    """Write `payload` to `path` atomically (written aside, then renamed)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(payload, tmp)
+    os.replace(tmp, path)
+
+
+def load_payload(path: str | Path, fmt: str, what: str) -> dict[str, Any]:
+    """The payload of a checkpoint of format `fmt` (`what` names it in errors)."""
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=False)
+    except FileNotFoundError:
+        raise FileNotFoundError(f"{path}: no such checkpoint") from None
+    if not isinstance(payload, dict) or payload.get("format") != fmt:
+        raise ValueError(f"{path}: not a {what} checkpoint")
+    return payload
+
+
+def command_line() -> str:
+    return " ".join(["rewind", *sys.argv[1:]]) if sys.argv and sys.argv[0].endswith("rewind") else " ".join(sys.argv)
