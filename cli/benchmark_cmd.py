@@ -58,9 +58,15 @@ def add_parser(sub) -> None:
                            help="writes PREFIX.json and PREFIX.md")
         table.set_defaults(run=run_table, table=name)
 
-    speed = which.add_parser("speed", help="per-frame streaming latency and offline throughput on this machine")
+    speed = which.add_parser(
+        "speed", help="per-frame streaming latency and offline throughput on this machine",
+        description=("The cascade's streaming latency per frame (student and teacher) and, end to end, a stereo "
+                     "clip streamed frame by frame from its videos: decoding both frames, preparing them, the "
+                     "heatmap network on both views, reading keypoints off the heatmaps, and the student "
+                     "cascade, each stage's milliseconds."))
     speed.add_argument("--checkpoints", default=str(CHECKPOINTS), metavar="DIR")
     speed.add_argument("--frames", type=int, default=300)
+    speed.add_argument("--clip", default="samples/clip", metavar="CLIP_DIR", help="stereo clip for the end-to-end run")
     speed.add_argument("--out", default="benchmarks/results/speed.json", metavar="FILE")
     speed.set_defaults(run=run_speed)
 
@@ -211,10 +217,64 @@ def run_speed(args: argparse.Namespace) -> int:
     if "streaming_ms_per_frame_median" in results.get("student", {}) and "streaming_ms_per_frame_median" in results.get("teacher", {}):
         results["teacher_over_student_latency"] = round(
             results["teacher"]["streaming_ms_per_frame_median"] / results["student"]["streaming_ms_per_frame_median"], 2)
-    report = {"command": f"rewind benchmark speed --checkpoints {_shown(args.checkpoints)} --frames {args.frames}",
-              "keypoint_stage_only": True, "batch": 1, "torch_threads": torch.get_num_threads(),
+    results["end_to_end"] = _end_to_end(args.clip, directory) if Path(args.clip).is_dir() else {"missing": args.clip}
+    report = {"command": f"rewind benchmark speed --checkpoints {_shown(args.checkpoints)} --frames {args.frames} "
+                         f"--clip {args.clip}",
+              "batch": 1, "torch_threads_cascade": 1,
               "machine": platform.platform(), "processor": platform.processor() or platform.machine(), **results}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(report, indent=1) + "\n")
     print(f"wrote {args.out}")
     return 0
+
+
+def _end_to_end(clip_dir: str, directory: Path) -> dict:
+    """Stream a clip from its videos through every stage, one stereo frame at a time;
+    the network runs on 2 threads, the cascade on 1 (its many small operations lose to
+    a thread pool's hand-offs)."""
+    import cv2
+    import numpy as np
+    import torch
+
+    from synth.clip import load_clip
+    from tracker.frontend import EgoFrontEnd
+    from tracker.inference import Tracker
+
+    clip = load_clip(clip_dir)
+    method = _cascade(directory, "body-student", "hand-student")
+    if method is None or clip.images is None:
+        return {"missing": "student checkpoints or clip images"}
+    frontend = EgoFrontEnd.load()
+    detector = frontend.detector
+    tracker = Tracker(method.body, method.hand, clip.rig, method.body_steps, method.hand_steps)
+    videos = [cv2.VideoCapture(str(clip.images[v])) for v in ("left", "right")]
+    stages = {"decode": [], "prepare": [], "network": [], "keypoints": [], "cascade": []}
+    for t in range(len(clip)):
+        marks = [time.perf_counter()]
+        frames = np.stack([video.read()[1] for video in videos])
+        marks.append(time.perf_counter())
+        inputs = detector.prepare(frames)
+        marks.append(time.perf_counter())
+        torch.set_num_threads(2)
+        heatmaps = detector.forward(inputs)["heatmaps"]
+        marks.append(time.perf_counter())
+        detections = frontend.detections(detector.keypoints(heatmaps, frames.shape[1:3]))[0]
+        marks.append(time.perf_counter())
+        torch.set_num_threads(1)
+        with torch.no_grad():
+            tracker.step(torch.as_tensor(detections), torch.as_tensor(clip.camera_poses[t]))
+        marks.append(time.perf_counter())
+        for name, a, b in zip(stages, marks[:-1], marks[1:]):
+            stages[name].append(1000 * (b - a))
+    for video in videos:
+        video.release()
+    warm = slice(10, None)  # the first frames pay for allocations
+    out = {f"{name}_ms_median": round(float(np.median(ms[warm])), 3) for name, ms in stages.items()}
+    total = np.sum([ms for ms in stages.values()], axis=0)[warm]
+    out.update({"total_ms_median": round(float(np.median(total)), 3),
+                "total_ms_p90": round(float(np.percentile(total, 90)), 3),
+                "frames_per_s": round(1000 / float(np.median(total)), 1), "frames": len(clip),
+                "image_size": [clip.rig.cameras[0].width, clip.rig.cameras[0].height],
+                "network_input": list(detector.config.input_size)})
+    print(f"end to end: {out}")
+    return out

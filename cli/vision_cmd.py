@@ -61,6 +61,29 @@ def add_parser(sub) -> None:
     evaluate.add_argument("--json", action="store_true", help="print a JSON summary")
     evaluate.set_defaults(run=run_evaluate)
 
+    calibrate = commands.add_parser(
+        "calibrate",
+        help="fit the synthetic detector noise to the ego network's errors; write a calibrated benchmark",
+        description=(
+            "Run the ego network on a rendered frame set it did not train on, measure its 2D errors "
+            "(at the image centre, towards the image circle's edge, under occlusion, on the fingers, "
+            "gross errors), how often it misses keypoints in view and its confidences, and fit the "
+            "parameters of the synthetic detector-noise model to them. Writes the benchmark config with "
+            "that noise (to build a dataset on which the tracker learns to read the network) and a "
+            "report of the measurements beside those of the fitted noise model."
+        ),
+        epilog=("Example: rewind vision calibrate --model vision/checkpoints/ego.pt --data data/frames/ego-val "
+                "--config benchmarks/configs/synthetic.yaml --out-config benchmarks/configs/synthetic-calibrated.yaml"),
+    )
+    calibrate.add_argument("--model", required=True, metavar="MODEL.pt", help="ego network checkpoint")
+    calibrate.add_argument("--data", required=True, metavar="DIR", help="ego frame set (validation identities)")
+    calibrate.add_argument("--config", required=True, metavar="BENCHMARK.yaml", help="the benchmark to calibrate")
+    calibrate.add_argument("--out-config", required=True, metavar="BENCHMARK.yaml", help="calibrated config to write")
+    calibrate.add_argument("--train-clips", type=int, metavar="N",
+                           help="clips per identity of the calibrated train split (default: as the benchmark)")
+    calibrate.add_argument("--report", default="benchmarks/results/calibration.json", metavar="JSON")
+    calibrate.set_defaults(run=run_calibrate)
+
 
 def run_train(args: argparse.Namespace) -> int:
     from vision.config import EGO_NET, PHOTO_NET, HeatmapTrainConfig
@@ -98,4 +121,72 @@ def run_evaluate(args: argparse.Namespace) -> int:
     else:
         for key, value in metrics.items():
             print(f"{key:>20}: {value:.4f}")
+    return 0
+
+
+def ego_detections(model, data) -> dict:
+    """The ego network on every view of a frame set, as the front-end reports them:
+    detections (N, 2, 56, 3) in the rig's pixels (misses zeroed), with the truth."""
+    import numpy as np
+
+    from tracker.frontend import MIN_CONFIDENCE
+    from vision.inference import Detector
+
+    detector = Detector(model)
+    found = []
+    for a in range(0, len(data), 64):
+        batch = data.batch(np.arange(a, min(a + 64, len(data))))
+        found.append(detector.run(batch["images"])["keypoints"].numpy())
+    kp = np.concatenate(found).astype(np.float64)
+    kp[..., :2] = (kp[..., :2] + 0.5) * data.pixel_factor - 0.5
+    kp[kp[..., 2] < MIN_CONFIDENCE] = 0.0
+    return {"detections": kp.reshape(-1, 2, 56, 3), "uv": data.uv.reshape(-1, 2, 56, 2),
+            "in_view": data.in_view.reshape(-1, 2, 56), "occluded": data.occluded.reshape(-1, 2, 56)}
+
+
+def run_calibrate(args: argparse.Namespace) -> int:
+    import json
+
+    import numpy as np
+    import yaml
+
+    from body.cameras import load_rig
+    from synth.dataset import BenchmarkConfig, code_version
+    from tracker.calibration import fit_noise, measure
+    from vision.checkpoint import load_checkpoint
+    from vision.data import EgoViews
+
+    if not (Path(args.data) / "frames.json").is_file():
+        raise CommandError(f"--data {args.data}: not a frame set (build it with `rewind synth frames`)")
+    if not Path(args.config).is_file():
+        raise CommandError(f"--config {args.config}: no such file")
+    config = BenchmarkConfig.load(args.config)
+    model, _ = load_checkpoint(args.model)
+    data = EgoViews(args.data, model.config)
+    rig = load_rig(Path(args.data) / "rig.json")
+    found = ego_detections(model, data)
+    truth = (found["uv"], found["in_view"], found["occluded"], rig)
+    noise = fit_noise(found["detections"], *truth, base=config.detector)
+    simulated = noise.apply(found["uv"], found["in_view"], found["occluded"], rig, np.random.default_rng(0))
+    splits = dict(config.splits)
+    if args.train_clips:
+        splits["train"] = dataclasses.replace(splits["train"], clips_per_identity=args.train_clips)
+    calibrated = dataclasses.replace(config, name=f"{config.name}-calibrated", detector=noise, splits=splits)
+    command = (f"rewind vision calibrate --model {args.model} --data {args.data} --config {args.config} "
+               f"--out-config {args.out_config}" + (f" --train-clips {args.train_clips}" if args.train_clips else ""))
+    body = calibrated.to_dict()
+    body["splits"] = {k: {**v, "sources": list(v["sources"])} for k, v in body["splits"].items()}
+    Path(args.out_config).write_text(
+        f"# {config.name} with its detector noise fitted to the ego network's errors, written by\n# {command}\n"
+        + yaml.safe_dump(body, sort_keys=False))
+    report = {"command": command, "code_version": code_version(), "views": int(len(data)),
+              "fitted_noise": noise.to_dict(), "base_noise": config.detector.to_dict(),
+              "network": measure(found["detections"], *truth),
+              "fitted_model": measure(simulated, *truth),
+              "base_model": measure(config.detector.apply(found["uv"], found["in_view"], found["occluded"], rig,
+                                                          np.random.default_rng(0)), *truth)}
+    Path(args.report).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.report).write_text(json.dumps(report, indent=1) + "\n")
+    print(json.dumps({"fitted_noise": report["fitted_noise"]}, indent=1))
+    print(f"wrote {args.out_config} and {args.report}")
     return 0

@@ -149,6 +149,30 @@ def test_track_can_return_the_visualisation_video(server, clip, tmp_path):
     assert capture.get(cv2.CAP_PROP_FRAME_COUNT) == 30 and capture.get(cv2.CAP_PROP_FRAME_WIDTH) == 960
 
 
+def test_track_reads_the_images_when_no_keypoints_are_given(server):
+    from tests.conftest import REPO
+
+    url, _ = server
+    sample = REPO / "samples" / "clip"
+    files = [(name, (f"{name}.json", (sample / f"{name}.json").read_bytes(), "application/json"))
+             for name in ("rig", "poses")]
+    files += [(view, (f"{view}.mp4", (sample / f"{view}.mp4").read_bytes(), "video/mp4")) for view in ("left", "right")]
+    r = httpx.post(f"{url}/track", files=files, timeout=120)
+    assert r.status_code == 200, r.text
+    body = r.json()
+    assert body["input"] == "images" and body["frames"] == 150 and np.isfinite(body["keypoints"]).all()
+    r = httpx.post(f"{url}/track", files=files[:2], data={"input": "images"}, timeout=60)
+    assert r.status_code == 422 and "no images to track from" in r.json()["detail"]
+
+
+def test_enrolment_without_keypoint_files_uses_the_photo_network(server, enrolment_photos):
+    url, store = server
+    files = [("photos", (p.name, p.read_bytes(), "image/jpeg")) for p in sorted(enrolment_photos.glob("photo-*.jpg"))]
+    r = httpx.post(f"{url}/identities", files=files, data={"height_m": "1.79"}, timeout=120)
+    assert r.status_code == 201, r.text
+    assert (store / r.json()["id"] / "profile.json").is_file()
+
+
 def test_bad_tracks_are_refused(server, clip):
     url, _ = server
     r = httpx.post(f"{url}/track", files=_clip_files(clip), data={"identity_id": "0000-not-an-id"})

@@ -91,6 +91,6 @@ def test_bad_photo_folders_are_refused_and_nothing_is_stored(photos, tmp_path, c
         else:
             (folder / "photo-00.keypoints.json").unlink()
     store = tmp_path / "store"
-    assert enroll_main(["--photos", str(folder), "--height", "1.7", "--store", str(store)]) == 2
+    assert enroll_main(["--photos", str(folder), "--height", "1.7", "--store", str(store), "--keypoints", "sidecars"]) == 2
     assert message in capsys.readouterr().err
     assert not store.exists() or not any(store.iterdir())

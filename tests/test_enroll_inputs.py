@@ -119,7 +119,7 @@ def test_unusable_photos_get_an_error_naming_the_file(tmp_path, problem, message
     if problem == "bad json":
         photo.with_suffix(".keypoints.json").write_text("{not json")
     with pytest.raises(PhotoError, match=message):
-        load_photo(photo)
+        load_photo(photo, keypoints="sidecars")
 
 
 def test_a_folder_without_photos_is_an_error(tmp_path):

@@ -41,8 +41,12 @@ class EgoFrontEnd:
             if images.shape[1:3] != (camera.height, camera.width):
                 raise FrontEndError(f"{name} images are {images.shape[2]}x{images.shape[1]} px, but the rig's "
                                     f"{name} camera is {camera.width}x{camera.height}")
-        n = len(left)
-        kp = self.detector.detect(np.concatenate([left, right])).reshape(2, n, -1, 3).transpose(1, 0, 2, 3)
+        return self.detections(self.detector.detect(np.concatenate([left, right])))
+
+    def detections(self, keypoints: np.ndarray) -> np.ndarray:
+        """(2N, 56, 3) keypoints of the N left then the N right images -> (N, 2, 56, 3)
+        detections, the unsure ones dropped."""
+        kp = keypoints.reshape(2, len(keypoints) // 2, -1, 3).transpose(1, 0, 2, 3).copy()
         kp[kp[..., 2] < self.min_confidence] = 0.0
         return kp.astype(np.float32)
 

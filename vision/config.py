@@ -19,7 +19,8 @@ def _from_dict(cls, data: dict[str, Any]):
 class HeatmapNetConfig:
     """An EfficientNet-style encoder (a strided stem, then MBConv stages of `widths` with
     `depths` blocks, Hard-Swish) and a CNN decoder (3 stacks of 2 conv + BN + ReLU, each
-    up-sampled and joined with the encoder's features of its resolution). Outputs are at
+    up-sampled and joined with the encoder's features of its resolution), seeing the
+    image and, with `coordinates`, where each pixel lies in it. Outputs are at
     half the input resolution: one heatmap per keypoint, and with `dense` a relative
     depth map and a person-mask logit."""
 
@@ -31,6 +32,9 @@ class HeatmapNetConfig:
     decoder_widths: tuple[int, int, int] = (64, 32, 16)
     dense: bool = False
     sigma: float = 1.5  # std of the heatmap targets, in output cells
+    # pixel coordinates as two more input channels: a head-mounted camera sees the left
+    # leg on the left, and a convolution alone cannot know where in the image it is
+    coordinates: bool = True
 
     @property
     def output_size(self) -> tuple[int, int]:

@@ -8,6 +8,8 @@ import math
 import cv2
 import numpy as np
 
+_ALIAS_FREE = 0.75  # crops that shrink the image more are area-averaged first
+
 
 def person_box(xy: np.ndarray, valid: np.ndarray, aspect: float, margin: float) -> tuple[np.ndarray, np.ndarray]:
     """(centre (2,), size (2,) [w, h]) of the box around the valid keypoints (K, 2),
@@ -38,7 +40,17 @@ def whole_image(width: int, height: int, out_size: tuple[int, int]) -> np.ndarra
 
 
 def warp(image: np.ndarray, A: np.ndarray, out_size: tuple[int, int], nearest: bool = False) -> np.ndarray:
-    """Resample `image` through A into (H, W) = `out_size`; outside the image is 0."""
+    """Resample `image` through A into (H, W) = `out_size`; outside the image is 0.
+    A crop that shrinks the image is area-averaged first, so that it does not alias:
+    a photo looks the same to the network whatever its resolution."""
+    scale = math.sqrt(abs(np.linalg.det(A[:, :2])))
+    if not nearest and scale < _ALIAS_FREE:
+        h, w = image.shape[:2]
+        size = (max(1, round(w * scale)), max(1, round(h * scale)))
+        fx, fy = size[0] / w, size[1] / h
+        # pixels of the smaller image -> of the original, then through A
+        S = np.array([[1 / fx, 0.0, 0.5 / fx - 0.5], [0.0, 1 / fy, 0.5 / fy - 0.5], [0.0, 0.0, 1.0]])
+        image, A = cv2.resize(image, size, interpolation=cv2.INTER_AREA), A @ S
     flags = cv2.INTER_NEAREST if nearest else cv2.INTER_LINEAR
     return cv2.warpAffine(image, A, (out_size[1], out_size[0]), flags=flags, borderMode=cv2.BORDER_CONSTANT)
 

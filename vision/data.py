@@ -34,11 +34,12 @@ class EgoViews:
         factor = size / rig.cameras[0].width
         self.pixel_factor = 1 / factor  # rig pixels per input pixel
         self.images = np.concatenate([s["images"] for s in shards]).reshape(-1, size, size, 3)
-        uv = np.concatenate([s["uv"] for s in shards]).reshape(-1, skeleton.NUM_KEYPOINTS, 2)
-        self.keypoints = uv * factor + 0.5 * factor - 0.5
+        self.uv = np.concatenate([s["uv"] for s in shards]).reshape(-1, skeleton.NUM_KEYPOINTS, 2)  # rig pixels
+        self.keypoints = self.uv * factor + 0.5 * factor - 0.5  # input pixels
+        self.in_view = np.concatenate([s["in_view"] for s in shards]).reshape(len(self.uv), -1)
         inside = ((self.keypoints >= -0.5) & (self.keypoints <= size - 0.5)).all(-1)
-        self.valid = np.concatenate([s["in_view"] for s in shards]).reshape(len(uv), -1) & inside
-        self.occluded = np.concatenate([s["occluded"] for s in shards]).reshape(len(uv), -1)
+        self.valid = self.in_view & inside
+        self.occluded = np.concatenate([s["occluded"] for s in shards]).reshape(len(self.uv), -1)
 
     def __len__(self) -> int:
         return len(self.images)

@@ -10,7 +10,7 @@ import torch
 import torch.nn.functional as F
 
 STRIDE = 2  # input pixels per output cell
-_WINDOW = 2  # decoding refines within (2 * _WINDOW + 1)^2 cells of the peak
+_FLOOR = 1e-4  # heatmap values are floored here before their log is taken
 
 
 def to_cells(xy: torch.Tensor) -> torch.Tensor:
@@ -34,21 +34,24 @@ def gaussian_targets(cells: torch.Tensor, valid: torch.Tensor, size: tuple[int, 
 
 
 def decode(heatmaps: torch.Tensor) -> torch.Tensor:
-    """(B, K, h, w) -> (B, K, 3): [x, y] in output cells (sub-cell: the positive mass's
-    centroid in a window around the peak) and the confidence (the peak value in [0, 1])."""
+    """(B, K, h, w) -> (B, K, 3): [x, y] in output cells and the confidence (the peak
+    value, in [0, 1]). The peak is refined below a cell by a parabola through the log
+    values of it and its neighbours along each axis (exact for a Gaussian peak)."""
     b, k, h, w = heatmaps.shape
-    flat = heatmaps.flatten(2)
-    peak, index = flat.max(dim=-1)
+    peak, index = heatmaps.flatten(2).max(dim=-1)
     iy, ix = index // w, index % w
-    padded = F.pad(heatmaps, (_WINDOW,) * 4)
-    offsets = torch.arange(-_WINDOW, _WINDOW + 1, device=heatmaps.device)
-    rows = (iy[..., None] + offsets + _WINDOW)[..., :, None]  # (B, K, n, 1)
-    cols = (ix[..., None] + offsets + _WINDOW)[..., None, :]  # (B, K, 1, n)
-    bi = torch.arange(b, device=heatmaps.device)[:, None, None, None]
-    ki = torch.arange(k, device=heatmaps.device)[None, :, None, None]
-    patch = padded[bi, ki, rows, cols].clamp(min=0)  # (B, K, n, n)
-    mass = patch.sum(dim=(-1, -2)).clamp(min=1e-6)
-    dy = (patch.sum(dim=-1) * offsets).sum(-1) / mass
-    dx = (patch.sum(dim=-2) * offsets).sum(-1) / mass
-    xy = torch.stack([ix + dx, iy + dy], dim=-1).to(heatmaps.dtype)
+    logs = F.pad(heatmaps.clamp(min=_FLOOR), (1, 1, 1, 1), value=_FLOOR).log()
+    bi = torch.arange(b, device=heatmaps.device)[:, None]
+    ki = torch.arange(k, device=heatmaps.device)[None, :]
+
+    def at(dy: int, dx: int) -> torch.Tensor:
+        return logs[bi, ki, iy + 1 + dy, ix + 1 + dx]
+
+    centre = at(0, 0)
+    offsets = []
+    for before, after in ((at(0, -1), at(0, 1)), (at(-1, 0), at(1, 0))):
+        curvature = before - 2 * centre + after
+        step = torch.where(curvature < 0, 0.5 * (before - after) / curvature.clamp(max=-1e-6), 0.0)
+        offsets.append(step.clamp(-0.5, 0.5))
+    xy = torch.stack([ix + offsets[0], iy + offsets[1]], dim=-1).to(heatmaps.dtype)
     return torch.cat([xy, peak.clamp(0, 1)[..., None]], dim=-1)

@@ -37,27 +37,35 @@ class Detector:
         self.model = fold_batchnorm(model).to(memory_format=torch.channels_last)
 
     @torch.inference_mode()
+    def forward(self, inputs: torch.Tensor) -> dict[str, torch.Tensor]:
+        """(B, 3, H, W) floats in [0, 1] at the input size -> the network's outputs."""
+        return self.model(inputs.contiguous(memory_format=torch.channels_last))
+
     def run(self, inputs: torch.Tensor) -> dict[str, torch.Tensor]:
-        """(B, 3, H, W) floats in [0, 1] at the input size -> "keypoints" (B, K, 3) in
-        input pixels, plus the network's raw outputs."""
-        out = self.model(inputs.contiguous(memory_format=torch.channels_last))
+        """The outputs plus "keypoints" (B, K, 3) in input pixels."""
+        out = self.forward(inputs)
         kp = decode(out["heatmaps"])
         return {**out, "keypoints": torch.cat([to_pixels(kp[..., :2]), kp[..., 2:]], dim=-1)}
 
-    def resized(self, images: np.ndarray) -> torch.Tensor:
+    def prepare(self, images: np.ndarray) -> torch.Tensor:
         """(B, H, W, 3) uint8 BGR -> (B, 3, h, w) network inputs (area-averaged resize)."""
         h, w = self.config.input_size
         if images.shape[1:3] != (h, w):
             images = np.stack([cv2.resize(im, (w, h), interpolation=cv2.INTER_AREA) for im in images])
         return torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).float().div_(255)
 
+    def keypoints(self, heatmaps: torch.Tensor, image_size: tuple[int, int]) -> np.ndarray:
+        """(B, K, h, w) heatmaps of whole (H, W) = `image_size` images -> (B, K, 3)
+        keypoints in the images' pixels."""
+        kp = decode(heatmaps).numpy().astype(np.float64)
+        kp[..., :2] = to_pixels(torch.from_numpy(kp[..., :2])).numpy()
+        for axis, (image, net) in enumerate(zip(image_size[::-1], self.config.input_size[::-1])):
+            kp[..., axis] = (kp[..., axis] + 0.5) * image / net - 0.5
+        return kp
+
     def detect(self, images: np.ndarray) -> np.ndarray:
         """Whole images (B, H, W, 3) uint8 BGR -> (B, K, 3) keypoints in their pixels."""
-        kp = self.run(self.resized(images))["keypoints"].numpy().astype(np.float64)
-        fx, fy = images.shape[2] / self.config.input_size[1], images.shape[1] / self.config.input_size[0]
-        kp[..., 0] = (kp[..., 0] + 0.5) * fx - 0.5
-        kp[..., 1] = (kp[..., 1] + 0.5) * fy - 0.5
-        return kp
+        return self.keypoints(self.forward(self.prepare(images))["heatmaps"], images.shape[1:3])
 
     def detect_crop(self, image: np.ndarray, A: np.ndarray) -> dict[str, np.ndarray]:
         """One image (H, W, 3) uint8 BGR seen through the crop A (2, 3) -> "keypoints"

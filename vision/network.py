@@ -54,7 +54,7 @@ class HeatmapNet(nn.Module):
         super().__init__()
         self.config = config
         w = config.widths
-        self.stem = nn.Sequential(*_conv_bn(3, w[0], 3, 2), nn.Hardswish())
+        self.stem = nn.Sequential(*_conv_bn(5 if config.coordinates else 3, w[0], 3, 2), nn.Hardswish())
         stages, c = [], w[0]
         for i, (width, depth) in enumerate(zip(w, config.depths)):
             # the first stage keeps the stem's resolution and expands by 1, as in EfficientNet
@@ -74,7 +74,13 @@ class HeatmapNet(nn.Module):
         self.head = nn.Conv2d(d[2], config.keypoints + (2 if config.dense else 0), 1)
 
     def forward(self, images: torch.Tensor) -> dict[str, torch.Tensor]:
-        x = self.stem(images - 0.5)
+        x = images - 0.5
+        if self.config.coordinates:
+            b, _, h, w = images.shape
+            ys = torch.linspace(-1, 1, h, dtype=x.dtype, device=x.device).view(1, 1, h, 1).expand(b, 1, h, w)
+            xs = torch.linspace(-1, 1, w, dtype=x.dtype, device=x.device).view(1, 1, 1, w).expand(b, 1, h, w)
+            x = torch.cat([x, xs, ys], dim=1)
+        x = self.stem(x)
         features = []
         for stage in self.stages:
             x = stage(x)

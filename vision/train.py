@@ -60,7 +60,10 @@ def validate(model: HeatmapNet, data: EgoViews | PhotoCrops, batch_size: int = 6
     return summary(pred, true, valid, scale=box, thresholds=PCK_BOX)
 
 
-def train(out: str | Path, net_config: HeatmapNetConfig, config: HeatmapTrainConfig, progress: bool = True) -> Path:
+def train(out: str | Path, net_config: HeatmapNetConfig, config: HeatmapTrainConfig, progress: bool = True,
+          stop_at: int | None = None) -> Path:
+    """Train (or resume) into `out`; returns the path of the best weights. `stop_at`:
+    pause after that step with a checkpoint to resume from (time-sliced training)."""
     from tqdm import tqdm
 
     out = Path(out)
@@ -85,16 +88,17 @@ def train(out: str | Path, net_config: HeatmapNetConfig, config: HeatmapTrainCon
         model.train()
         optimiser = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
         optimiser.load_state_dict(payload["optimiser"])
-        scheduler = torch.optim.lr_scheduler.LambdaLR(optimiser, lr_factor)
-        scheduler.load_state_dict(payload["scheduler"])
         step, best = payload["step"], payload["best"]
+        # constructed at the last step taken, the schedule sets the learning rate of the next
+        scheduler = torch.optim.lr_scheduler.LambdaLR(optimiser, lr_factor, last_epoch=step - 1)
     provenance = {"command": command_line(), "train_config": config.to_dict(), "code_version": code_version(),
                   "data": {"train": _frames_meta(config.data), "val": _frames_meta(config.val_data)}}
     model.train()
     log = (out / "metrics.jsonl").open("a")
     bar = tqdm(total=config.steps, initial=step, desc="train", unit="step", disable=not progress)
     started = time.perf_counter()
-    while step < config.steps:
+    end = config.steps if stop_at is None else min(stop_at, config.steps)
+    while step < end:
         rng = np.random.default_rng([config.seed, step])
         batch = data.batch(rng.integers(len(data), size=config.batch_size), rng)
         batch["images"] = augment(batch["images"], torch.Generator().manual_seed(config.seed * 1_000_003 + step))
@@ -120,11 +124,10 @@ def train(out: str | Path, net_config: HeatmapNetConfig, config: HeatmapTrainCon
         if record:
             log.write(json.dumps(record) + "\n")
             log.flush()
-        if step % config.checkpoint_every == 0 or step == config.steps:
-            save_checkpoint(last, model, step=step, best=best, optimiser=optimiser.state_dict(),
-                            scheduler=scheduler.state_dict(), **provenance)
+        if step % config.checkpoint_every == 0 or step == end:
+            save_checkpoint(last, model, step=step, best=best, optimiser=optimiser.state_dict(), **provenance)
     bar.close()
-    if val is None:
+    if val is None and step == config.steps:
         save_checkpoint(out / "best.pt", model, step=step, **provenance)
     return out / "best.pt"
 
