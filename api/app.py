@@ -294,7 +294,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         start = time.perf_counter()
         try:
             detections, inputs = clip_detections(clip, inputs)
-            cascade = shipped_cascade(model, prior, inputs=inputs)
+            cascade = shipped_cascade(model, prior)
             keypoints = track_clip(cascade, clip.rig, detections, clip.camera_poses, identity,
                                    use_prior=prior != "none", seed=seed)
         except (InputError, ModelError) as e:

@@ -51,33 +51,54 @@ def given_box(frontend, image: np.ndarray, xy: np.ndarray, valid: np.ndarray) ->
     return frontend.detector.detect_crop(image, crops.crop_transform(centre, box, size))["keypoints"]
 
 
+def _given_box_dense(frontend, image, xy, valid, depth, mask) -> tuple[float, float, float]:
+    """Mask IoU and depth RMS (m, after the best scale and shift, on the true mask) on
+    the output grid of the true-box crop, and the true depth's spread there."""
+    size = frontend.detector.config.input_size
+    centre, box = crops.person_box(xy, valid, size[0] / size[1], 1.25)
+    result = frontend.detector.detect_crop(image, crops.crop_transform(centre, box, size))
+    out = frontend.detector.config.output_size
+    true_mask = crops.warp(mask.astype(np.uint8), result["A_out"], out, nearest=True) > 0
+    true_depth = crops.warp(depth.astype(np.float32), result["A_out"], out, nearest=True)[true_mask]
+    pred = result["mask"] >= 0.5
+    X = np.stack([result["depth"][true_mask], np.ones(true_mask.sum())], axis=1)
+    fit, *_ = np.linalg.lstsq(X, true_depth, rcond=None)
+    return ((pred & true_mask).sum() / max(1, (pred | true_mask).sum()),
+            float(np.sqrt(np.mean((X @ fit - true_depth) ** 2))), float(np.std(true_depth)))
+
+
 def synthetic(frontend, frames: Path) -> dict:
     from synth.frames import load_frames
 
     _, shards = load_frames(frames)
     fields = {key: np.concatenate([s[key] for s in shards]) for key in shards[0]}
     results = {"given box": [], "found": []}
-    depth_rms, ious = [], []
+    depth_rms, ious, given = [], [], []
     for n in range(len(fields["images"])):
         image, xy, valid = fields["images"][n], fields["uv"][n].astype(np.float64), fields["in_view"][n]
         results["given box"].append(given_box(frontend, image, xy, valid)[:, :2])
-        kp, depth = frontend.estimate(image)
+        kp, depth = _estimate(frontend, image)
         results["found"].append(kp[:, :2])
         mask = fields["mask"][n]
-        found = np.isfinite(depth)
+        found = np.zeros_like(mask) if depth is None else np.isfinite(depth)
         ious.append((mask & found).sum() / max(1, (mask | found).sum()))
         both = mask & found
         if both.sum() > 10:  # depth up to scale and shift, as enrolment uses it
-            X = np.stack([depth[both], np.ones(both.sum())], axis=1)
+            X = np.stack([depth[both], np.ones(both.sum())], axis=1)  # depth is not None here
             truth = fields["depth"][n][both].astype(np.float64)
             fit, *_ = np.linalg.lstsq(X, truth, rcond=None)
             depth_rms.append(np.sqrt(np.mean((X @ fit - truth) ** 2)))
+        given.append(_given_box_dense(frontend, image, xy, valid, fields["depth"][n], mask))
     true, valid = fields["uv"].astype(np.float64), fields["in_view"]
     box = np.array([np.ptp(t[v], axis=0).max() for t, v in zip(true, valid)])
     return {"photos": len(true),
             **{name: pck(np.stack(p), true, valid, box) for name, p in results.items()},
             "mask_iou_mean": round(float(np.mean(ious)), 4),
-            "depth_rms_cm_after_scale_shift": round(100 * float(np.mean(depth_rms)), 2)}
+            "photos_with_depth": len(depth_rms),
+            "depth_rms_cm_after_scale_shift": round(100 * float(np.mean(depth_rms)), 2) if depth_rms else None,
+            "given box dense": {"mask_iou_mean": round(float(np.mean([g[0] for g in given])), 4),
+                                "depth_rms_cm_after_scale_shift": round(100 * float(np.mean([g[1] for g in given])), 2),
+                                "true_depth_spread_cm": round(100 * float(np.mean([g[2] for g in given])), 2)}}
 
 
 def coco(frontend, folder: Path) -> dict | None:
@@ -95,7 +116,7 @@ def coco(frontend, folder: Path) -> dict | None:
     for image_info in data["images"]:
         image = cv2.imread(str(folder / image_info["file_name"]), cv2.IMREAD_COLOR)
         people = [a for a in data["annotations"] if a["image_id"] == image_info["id"] and a["num_keypoints"] > 0]
-        found, _ = frontend.estimate(image)
+        found, _ = _estimate(frontend, image)
         largest = max(people, key=lambda a: a["area"])
         for person in people:
             points = np.concatenate([np.asarray(person[k], dtype=np.float64).reshape(-1, 3) for k in
@@ -110,6 +131,17 @@ def coco(frontend, folder: Path) -> dict | None:
                 for store, value in zip(rows[name], (pred[:, :2], truth[:, :2], valid, box)):
                     store.append(value)
     return {name: {"people": len(r[0]), **pck(*(np.array(x) for x in r))} for name, r in rows.items()}
+
+
+def _estimate(frontend, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The front-end's keypoints and depth; a photo where it finds nobody scores as all
+    keypoints missed (placed at infinity) with no depth."""
+    from enroll.photo_frontend import NoPersonError
+
+    try:
+        return frontend.estimate(image)
+    except NoPersonError:
+        return np.full((skeleton.NUM_KEYPOINTS, 3), np.inf), np.full(image.shape[:2], np.nan, np.float32)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -143,8 +175,12 @@ def main(argv: list[str] | None = None) -> int:
             lines.append(f"| {source} | {protocol} | {people} | {r['body_pck@0.05']} | {r['body_pck@0.1']} | "
                          f"{r['body_pck@0.2']} | {r['hands_pck@0.1']} | {r['hands_pck@0.2']} |")
     s = report["synthetic"]
-    lines += ["", f"Synthetic photos: person-mask IoU {s['mask_iou_mean']}, relative depth RMS "
-              f"{s['depth_rms_cm_after_scale_shift']} cm after the best scale and shift."]
+    g = s["given box dense"]
+    lines += ["", f"Synthetic photos, whole front-end: person-mask IoU {s['mask_iou_mean']}; "
+              f"{s['photos_with_depth']} of {s['photos']} photos got a depth map.",
+              f"On the true-box crops: mask IoU {g['mask_iou_mean']}, relative depth RMS "
+              f"{g['depth_rms_cm_after_scale_shift']} cm after the best scale and shift, against a true depth "
+              f"spread of {g['true_depth_spread_cm']} cm (predicting a constant)."]
     Path(f"{args.out}.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
     return 0

@@ -207,7 +207,7 @@ def run_track(args: argparse.Namespace) -> int:
         prior = _load_profile(args.profile) if args.profile else None
     try:
         if args.model in MODELS:
-            cascade = shipped_cascade(args.model, args.prior, inputs=inputs)
+            cascade = shipped_cascade(args.model, args.prior)
         else:
             cascade = load_cascade(_model_file(args.model), args.hand_model and _model_file(args.hand_model))
             if args.prior not in (None, "none", cascade.prior):

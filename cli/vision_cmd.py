@@ -174,8 +174,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
     calibrated = dataclasses.replace(config, name=f"{config.name}-calibrated", detector=noise, splits=splits)
     command = (f"rewind vision calibrate --model {args.model} --data {args.data} --config {args.config} "
                f"--out-config {args.out_config}" + (f" --train-clips {args.train_clips}" if args.train_clips else ""))
-    body = calibrated.to_dict()
-    body["splits"] = {k: {**v, "sources": list(v["sources"])} for k, v in body["splits"].items()}
+    body = json.loads(json.dumps(calibrated.to_dict()))  # tuples as lists, as YAML writes them
     Path(args.out_config).write_text(
         f"# {config.name} with its detector noise fitted to the ego network's errors, written by\n# {command}\n"
         + yaml.safe_dump(body, sort_keys=False))

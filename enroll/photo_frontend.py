@@ -2,8 +2,8 @@
 (`vision`), for photos without sidecar files.
 
 Finding the person is the network's own first pass: it sees the whole photo
-letterboxed, and the box around its confident keypoints (grown by a margin) is the
-crop of the second pass, which the third refines the same way. The last pass gives the
+letterboxed, and the box around its person mask and confident keypoints (grown by a
+margin) is the crop of the second pass, which the third refines the same way. The last pass gives the
 keypoints with their scores, and a depth map and person mask that are pasted back into
 the photo's frame (NaN off the person).
 """
@@ -22,6 +22,8 @@ from vision.inference import Detector
 
 SHIPPED = Path(__file__).resolve().parents[1] / "vision" / "checkpoints" / "photo.pt"
 MIN_SCORE = 0.2  # keypoints below this score are reported with score 0 (not seen)
+BOX_SCORE = 0.1  # keypoints at least this sure place the person's box
+MIN_MASK_SHARE = 0.01  # a person mask smaller than this share of the photo gives no depth
 BOX_MARGIN = 1.25
 MIN_BOX_KEYPOINTS = 4
 REFINEMENTS = 2
@@ -42,19 +44,19 @@ class PhotoFrontEnd:
     def load(cls, path: str | Path = SHIPPED) -> PhotoFrontEnd:
         return _load(Path(path))
 
-    def estimate(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def estimate(self, image: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
         """(H, W, 3) uint8 BGR -> keypoints (56, 3) [u, v, score] in its pixels and
-        relative depth (H, W) float32, NaN off the person."""
+        relative depth (H, W) float32, NaN off the person (None without a person mask)."""
         size = self.detector.config.input_size
         height, width = image.shape[:2]
         A = crops.whole_image(width, height, size)
         result = self.detector.detect_crop(image, A)
         for _ in range(REFINEMENTS):
-            kp = result["keypoints"]
-            seen = kp[:, 2] >= self.min_score
-            if seen.sum() < MIN_BOX_KEYPOINTS:
-                raise NoPersonError(f"no person found ({int(seen.sum())} keypoints above score {self.min_score})")
-            centre, box = crops.person_box(kp[:, :2], seen, size[0] / size[1], BOX_MARGIN)
+            points = _person_points(result, BOX_SCORE)
+            if len(points) < MIN_BOX_KEYPOINTS:
+                raise NoPersonError(f"no person found (no person mask and {len(points)} keypoints above score "
+                                    f"{self.min_score})")
+            centre, box = crops.person_box(points, np.ones(len(points), dtype=bool), size[0] / size[1], BOX_MARGIN)
             A = crops.crop_transform(centre, box, size)
             result = self.detector.detect_crop(image, A)
         kp = result["keypoints"].copy()
@@ -62,8 +64,19 @@ class PhotoFrontEnd:
         # maps of the output grid -> the photo: A_out maps photo pixels to output cells
         flags = cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP
         depth = cv2.warpAffine(result["depth"], result["A_out"], (width, height), flags=flags)
-        mask = cv2.warpAffine(result["mask"], result["A_out"], (width, height), flags=flags)
-        return kp, np.where(mask >= 0.5, depth, np.nan).astype(np.float32)
+        mask = cv2.warpAffine(result["mask"], result["A_out"], (width, height), flags=flags) >= 0.5
+        if mask.mean() < MIN_MASK_SHARE:  # no trustworthy outline of the person: no depth
+            return kp, None
+        return kp, np.where(mask, depth, np.nan).astype(np.float32)
+
+
+def _person_points(result: dict, min_score: float) -> np.ndarray:
+    """(M, 2) photo pixels that belong to the person: those of the predicted mask (its
+    outline matters more than a few keypoints on a person the crop cut), and the
+    confident keypoints."""
+    cells = np.argwhere(result["mask"] >= 0.5)[:, ::-1].astype(np.float64)  # (x, y) output cells
+    kp = result["keypoints"]
+    return np.concatenate([crops.apply(crops.invert(result["A_out"]), cells), kp[kp[:, 2] >= min_score, :2]])
 
 
 @lru_cache(maxsize=2)

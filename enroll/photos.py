@@ -180,7 +180,7 @@ def load_photo(path: str | Path, keypoints: str = "auto") -> Photo:
     return Photo(path, width, height, focal, focal_source, points, depth, source)
 
 
-def _estimate(path: Path) -> tuple[np.ndarray, np.ndarray]:
+def _estimate(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
     import cv2
 
     from enroll.photo_frontend import NoPersonError, PhotoFrontEnd
@@ -195,4 +195,4 @@ def _estimate(path: Path) -> tuple[np.ndarray, np.ndarray]:
     if (points[:, 2] > 0).sum() < MIN_KEYPOINTS:
         raise PhotoError(f"{path.name}: the photo network found fewer than {MIN_KEYPOINTS} keypoints; "
                          "no person to fit")
-    return points, (depth if np.isfinite(depth).any() else None)
+    return points, depth

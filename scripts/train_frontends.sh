@@ -9,7 +9,7 @@ CONFIG=${CONFIG:-benchmarks/configs/synthetic.yaml}
 FRAMES=${FRAMES:-data/frames}
 RUNS=${RUNS:-runs}
 EGO_STEPS=${EGO_STEPS:-3500}
-PHOTO_STEPS=${PHOTO_STEPS:-3000}
+PHOTO_STEPS=${PHOTO_STEPS:-2500}
 ONLY=${ONLY:-}
 
 ship() {  # ship RUN NAME

@@ -87,7 +87,8 @@ class BenchmarkConfig:
             return cls(
                 splits=splits,
                 pose_noise=PoseNoise(**data.pop("pose_noise", {})),
-                detector=DetectorNoise(**data.pop("detector", {})),
+                detector=DetectorNoise(**{k: tuple(v) if isinstance(v, list) else v
+                                          for k, v in data.pop("detector", {}).items()}),
                 **data,
             )
         except (TypeError, KeyError, AttributeError) as e:

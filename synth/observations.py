@@ -130,7 +130,9 @@ class DetectorNoise:
     confidence_jitter: float = 0.05
     # what a real network adds (fitted by `tracker.calibration`); the defaults leave it out
     hand_sigma_scale: float = 1.0  # 2D noise of the finger keypoints relative to the body's
-    hand_dropout: float = 0.0  # added probability that a visible finger keypoint is missed
+    # per keypoint (56), the probability that it is missed when visible, in place of `dropout`:
+    # a network misses some keypoints (at the rim of the image circle) far more than others
+    keypoint_dropout: tuple[float, ...] | None = None
     outlier_rate: float = 0.0  # share of detections that land far off (a confused limb, a wrong finger)
     outlier_sigma: float = 0.0  # px, the spread of those
 
@@ -162,7 +164,8 @@ class DetectorNoise:
             - self.occluded_confidence_drop * hidden
             + rng.normal(scale=self.confidence_jitter, size=edge.shape)
         )
-        dropout = np.where(occluded, self.occluded_dropout, self.dropout + np.where(finger, self.hand_dropout, 0.0))
+        visible_dropout = self.dropout if self.keypoint_dropout is None else np.asarray(self.keypoint_dropout)
+        dropout = np.where(occluded, self.occluded_dropout, visible_dropout)
         missed = rng.random(edge.shape) < dropout
         if self.outlier_rate > 0:  # drawn only when modelled, so the default noise stays as it was
             far = rng.random(edge.shape) < self.outlier_rate

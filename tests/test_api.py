@@ -162,7 +162,7 @@ def test_track_reads_the_images_when_no_keypoints_are_given(server):
     body = r.json()
     assert body["input"] == "images" and body["frames"] == 150 and np.isfinite(body["keypoints"]).all()
     r = httpx.post(f"{url}/track", files=files[:2], data={"input": "images"}, timeout=60)
-    assert r.status_code == 422 and "no images to track from" in r.json()["detail"]
+    assert r.status_code == 422 and "no images (left.mp4/right.mp4" in r.json()["detail"]
 
 
 def test_enrolment_without_keypoint_files_uses_the_photo_network(server, enrolment_photos):

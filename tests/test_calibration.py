@@ -12,7 +12,8 @@ from tracker.calibration import fit_noise, measure
 
 TRUE = DetectorNoise(pixel_sigma=2.0, edge_sigma=4.0, occluded_sigma=8.0, dropout=0.05, occluded_dropout=0.4,
                      confidence=0.8, edge_confidence_drop=0.2, occluded_confidence_drop=0.3, confidence_jitter=0.06,
-                     hand_sigma_scale=1.8, hand_dropout=0.1, outlier_rate=0.03, outlier_sigma=40.0)
+                     hand_sigma_scale=1.8,
+                     keypoint_dropout=(0.05,) * 16 + (0.15,) * 40, outlier_rate=0.03, outlier_sigma=40.0)
 
 
 @pytest.fixture(scope="module")
@@ -31,8 +32,9 @@ def test_the_fit_recovers_the_noise_that_made_the_detections(observed):
     fitted = fit_noise(*observed)
     expected = dataclasses.asdict(TRUE)
     got = dataclasses.asdict(fitted)
-    for key, tolerance in (("pixel_sigma", 0.3), ("edge_sigma", 0.8), ("occluded_sigma", 1.0), ("dropout", 0.01),
-                           ("occluded_dropout", 0.02), ("hand_dropout", 0.015), ("confidence", 0.02),
+    assert np.allclose(fitted.keypoint_dropout, TRUE.keypoint_dropout, atol=0.03)
+    for key, tolerance in (("pixel_sigma", 0.3), ("edge_sigma", 0.8), ("occluded_sigma", 1.0),
+                           ("occluded_dropout", 0.02), ("confidence", 0.02),
                            ("edge_confidence_drop", 0.04), ("occluded_confidence_drop", 0.03),
                            ("confidence_jitter", 0.01), ("hand_sigma_scale", 0.15), ("outlier_rate", 0.01),
                            ("outlier_sigma", 6.0)):

@@ -101,14 +101,18 @@ def fit_noise(detections: np.ndarray, uv: np.ndarray, in_view: np.ndarray, occlu
     jitter = float(np.std(c - X @ np.array([confidence, edge_drop, occluded_drop])))
 
     clear = in_view & ~occluded
-    body_dropout = float(1 - detected[clear & ~finger].mean())
+    misses = (clear & ~detected).reshape(-1, skeleton.NUM_KEYPOINTS).sum(0)
+    chances = clear.reshape(-1, skeleton.NUM_KEYPOINTS).sum(0)
+    overall = float(misses.sum() / max(1, chances.sum()))
+    # a keypoint seen too rarely to measure gets the overall rate
+    per_keypoint = np.where(chances >= 20, misses / np.maximum(chances, 1), overall)
     return dataclasses.replace(
         base,
         pixel_sigma=round(float(pixel), 3), edge_sigma=round(float(edge_sigma), 3),
         occluded_sigma=round(float(occluded_sigma), 3),
-        dropout=round(body_dropout, 4),
+        dropout=round(overall, 4),
         occluded_dropout=round(float(1 - detected[hidden].mean()), 4) if hidden.any() else base.occluded_dropout,
-        hand_dropout=round(max(0.0, float(1 - detected[clear & finger].mean()) - body_dropout), 4),
+        keypoint_dropout=tuple(round(float(r), 4) for r in per_keypoint),
         confidence=round(float(confidence), 4), edge_confidence_drop=round(float(edge_drop), 4),
         occluded_confidence_drop=round(float(occluded_drop), 4), confidence_jitter=round(jitter, 4),
         hand_sigma_scale=round(hand_scale, 3), outlier_rate=round(outlier_rate, 4),

@@ -4,8 +4,7 @@ and the benchmarks share.
 `student` and `teacher` are the shipped cascades (`tracker/checkpoints/`): the body
 model of the chosen prior (the exemplar model also runs without one) and the hand model.
 `perframe` is the per-frame regression baseline, `triangulate` the stereo triangulation
-baseline (no network). Tracking from images uses, where shipped, the models fine-tuned on
-the image front-end's calibrated noise (`*-images.pt`).
+baseline (no network).
 """
 
 from __future__ import annotations
@@ -61,9 +60,8 @@ def load_cascade(body_path: Path, hand_path: Path | None) -> Cascade:
                    hand_info.get("sample_steps", 10))
 
 
-def shipped_cascade(model: str = "student", prior: str | None = None, directory: Path = SHIPPED,
-                    inputs: str = "keypoints") -> Cascade | None:
-    """The shipped models of `model` for `prior` and `inputs` (None for `triangulate`)."""
+def shipped_cascade(model: str = "student", prior: str | None = None, directory: Path = SHIPPED) -> Cascade | None:
+    """The shipped models of `model` for `prior` (None for `triangulate`)."""
     if model not in MODELS:
         raise ModelError(f"model {model!r}: expected one of {', '.join(MODELS)}")
     if prior is not None and prior not in PRIORS:
@@ -78,9 +76,6 @@ def shipped_cascade(model: str = "student", prior: str | None = None, directory:
         suffix = f"-{prior}" if prior in ("height", "shape", "bones") else ""
         names = (f"body-{model}{suffix}", f"hand-{model}")
     paths = [None if n is None else directory / f"{n}.pt" for n in names]
-    if inputs == "images":
-        paths = [p if p is None or not p.with_name(p.stem + "-images.pt").is_file() else p.with_name(p.stem + "-images.pt")
-                 for p in paths]
     missing = [p.name for p in paths if p is not None and not p.is_file()]
     if missing:
         raise ModelError(f"no shipped checkpoint {', '.join(missing)} in {directory} "
