@@ -124,24 +124,22 @@ def run_evaluate(args: argparse.Namespace) -> int:
     return 0
 
 
-def ego_detections(model, data) -> dict:
-    """The ego network on every view of a frame set, as the front-end reports them:
-    detections (N, 2, 56, 3) in the rig's pixels (misses zeroed), with the truth."""
+def ego_detections(model_path: str, data, rig) -> dict:
+    """The shipped-style ego front-end on every view of a frame set: detections
+    (N, 2, 56, 3) in the rig's pixels (misses zeroed), with the truth."""
     import numpy as np
 
-    from tracker.frontend import MIN_CONFIDENCE
-    from vision.inference import Detector
+    from tracker.frontend import EgoFrontEnd
 
-    detector = Detector(model)
+    frontend = EgoFrontEnd.load(model_path)
+    size = (rig.cameras[0].height, rig.cameras[0].width)
     found = []
     for a in range(0, len(data), 64):
         batch = data.batch(np.arange(a, min(a + 64, len(data))))
-        found.append(detector.run(batch["images"])["keypoints"].numpy())
-    kp = np.concatenate(found).astype(np.float64)
-    kp[..., :2] = (kp[..., :2] + 0.5) * data.pixel_factor - 0.5
-    kp[kp[..., 2] < MIN_CONFIDENCE] = 0.0
-    return {"detections": kp.reshape(-1, 2, 56, 3), "uv": data.uv.reshape(-1, 2, 56, 2),
-            "in_view": data.in_view.reshape(-1, 2, 56), "occluded": data.occluded.reshape(-1, 2, 56)}
+        found.append(frontend.detector.keypoints(frontend.detector.forward(batch["images"])["heatmaps"], size))
+    return {"detections": frontend.drop_unsure(np.concatenate(found).reshape(-1, 2, 56, 3)),
+            "uv": data.uv.reshape(-1, 2, 56, 2), "in_view": data.in_view.reshape(-1, 2, 56),
+            "occluded": data.occluded.reshape(-1, 2, 56)}
 
 
 def run_calibrate(args: argparse.Namespace) -> int:
@@ -164,7 +162,7 @@ def run_calibrate(args: argparse.Namespace) -> int:
     model, _ = load_checkpoint(args.model)
     data = EgoViews(args.data, model.config)
     rig = load_rig(Path(args.data) / "rig.json")
-    found = ego_detections(model, data)
+    found = ego_detections(args.model, data, rig)
     truth = (found["uv"], found["in_view"], found["occluded"], rig)
     noise = fit_noise(found["detections"], *truth, base=config.detector)
     simulated = noise.apply(found["uv"], found["in_view"], found["occluded"], rig, np.random.default_rng(0))

@@ -46,9 +46,13 @@ class EgoFrontEnd:
     def detections(self, keypoints: np.ndarray) -> np.ndarray:
         """(2N, 56, 3) keypoints of the N left then the N right images -> (N, 2, 56, 3)
         detections, the unsure ones dropped."""
-        kp = keypoints.reshape(2, len(keypoints) // 2, -1, 3).transpose(1, 0, 2, 3).copy()
+        return self.drop_unsure(keypoints.reshape(2, len(keypoints) // 2, -1, 3).transpose(1, 0, 2, 3)).astype(np.float32)
+
+    def drop_unsure(self, keypoints: np.ndarray) -> np.ndarray:
+        """(..., 3) keypoints with those below `min_confidence` set to [0, 0, 0] (a copy)."""
+        kp = keypoints.copy()
         kp[kp[..., 2] < self.min_confidence] = 0.0
-        return kp.astype(np.float32)
+        return kp
 
     def detect_stream(self, pairs: Iterable[tuple[np.ndarray, np.ndarray]], rig: StereoRig, batch: int = 16
                       ) -> np.ndarray:
