@@ -39,7 +39,7 @@ def time_calls(fn, repeats: int, warmup: int = 0) -> list[float]:
 
 def write_report(path: str, report: dict[str, Any]) -> None:
     """The report with the machine it ran on, as JSON."""
-    from synth.dataset import code_version
+    from body.provenance import code_version
 
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     Path(path).write_text(json.dumps({**report, "code_version": code_version(), "machine": machine_info()}, indent=1) + "\n")

@@ -39,9 +39,9 @@ def rendered_detections(data: Path, split: str, frontend_path: Path, max_clips: 
     out = {key: [] for key in ("detections", "uv", "in_view", "occluded")}
     shards = sorted(p for p in (data / split).glob("shard-[0-9]*") if not p.name.endswith(".partial"))
     clips = [(shard, n) for shard in shards for n in range(len(np.load(shard / "clip_seed.npy")))][:max_clips]
-    from tqdm import tqdm
+    from body.progress import progress_bar
 
-    for shard, n in tqdm(clips, desc="render + detect", unit="clip"):
+    for shard, n in progress_bar(clips, desc="render + detect", unit="clip"):
         identity_seed = int(np.load(shard / "identity_seed.npy")[n])
         clip_seed = int(np.load(shard / "clip_seed.npy")[n])
         stored = np.load(shard / "keypoints.npy", mmap_mode="r")[n]
@@ -122,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         metrics = evaluate(method, data, args.split, args.seeds, args.max_clips, detections=detections)
         rows.append({"method": label, **{k: round(v, 2) for k, v in metrics.items()}})
         print(f"{label:70s} " + "  ".join(f"{metrics[c]:7.1f}" for c in COLUMNS))
-    from synth.dataset import code_version
+    from body.provenance import code_version
 
     command = (f"python -m benchmarks.frontend --data {args.data} --split {args.split} --frontend {args.frontend} "
                f"--checkpoints {args.checkpoints} --seeds {args.seeds}"

@@ -102,7 +102,7 @@ def synthetic(frontend, frames: Path) -> dict:
 
 
 def coco(frontend, folder: Path) -> dict | None:
-    from enroll.layouts import LAYOUTS
+    from body.layouts import LAYOUTS
 
     annotations = folder / "test_coco_wholebody.json"
     if not annotations.is_file():
@@ -148,7 +148,8 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     from enroll.photo_frontend import SHIPPED, PhotoFrontEnd
-    from synth.dataset import code_version, data_root
+    from body.provenance import code_version
+    from synth.dataset import data_root
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--model", default=str(SHIPPED.relative_to(ROOT)))

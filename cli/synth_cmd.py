@@ -27,17 +27,29 @@ def add_parser(sub) -> None:
         description=(
             "Write one clip directory (rig.json, poses.json, keypoints2d.json, left.mp4/right.mp4, "
             "gt.json with the identity prior) of an identity performing a motion: the procedural "
-            "source by default, or a BVH file retargeted onto the identity."
+            "source by default, or a motion-capture file (BVH, or CMU's ASF/AMC) retargeted onto the "
+            "identity. Files of an earlier clip in DIR that this one does not write are removed."
         ),
-        epilog="Example: rewind synth clip --out clips/demo --seconds 10 --identity-seed 3",
+        epilog=("Examples:\n  rewind synth clip --out clips/demo --seconds 10 --identity-seed 3\n"
+                "  rewind synth clip --out clips/cmu --motion 11_01.amc --asf 11.asf --style none\n"
+                "  rewind synth clip --out clips/dance --motion dance.bvh.gz --seconds 20"),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     clip.add_argument("--out", required=True, metavar="DIR", help="clip directory to write (created)")
     clip.add_argument("--seconds", type=float, default=10.0, help="duration (default 10 s)")
     clip.add_argument("--identity-seed", type=int, default=0, metavar="N", help="which identity (default 0)")
     clip.add_argument("--clip-seed", type=int, default=0, metavar="N",
                       help="which motion and noise draw of that identity (default 0)")
-    clip.add_argument("--bvh", metavar="FILE", help="body motion from a .bvh / .bvh.gz file instead of the procedural source")
-    clip.add_argument("--mapping", metavar="JSON", help="joint-name mapping for a BVH skeleton the toolkit does not recognise")
+    clip.add_argument("--motion", "--bvh", dest="motion", metavar="FILE",
+                      help="body motion from motion capture instead of the procedural source: a .bvh / .bvh.gz "
+                           "file, or an .amc / .amc.gz file with --asf (no unit needed: the motion is scaled "
+                           "to the identity's body)")
+    clip.add_argument("--asf", metavar="FILE", help="the ASF skeleton of an --motion .amc file (CMU's format)")
+    clip.add_argument("--style", choices=("identity", "none"), default="identity",
+                      help="identity (default): the identity's own way of moving (tempo, posture, arm swing, "
+                           "fingers) over the motion; none: the motion as captured, on the identity's body, feet "
+                           "on the floor (to check a clip against its source)")
+    clip.add_argument("--mapping", metavar="JSON", help="joint-name mapping for a skeleton the toolkit does not recognise")
     clip.add_argument("--hand-bvh", metavar="FILE", help="finger motion from a hand-only BVH (ManipNet layout)")
     clip.add_argument("--rig", metavar="JSON",
                       help="cameras from a rewind.rig/1 file or an OCamCalib calibration (default: the built-in rig)")
@@ -107,21 +119,25 @@ def add_parser(sub) -> None:
 
 def run_clip(args: argparse.Namespace) -> int:
     from body.models.anny_model import AnnyBody
-    from synth.clip import write_clip
+    from body.clip import write_clip
     from synth.identity import SyntheticIdentity
     from synth.simulate import SimulationConfig, simulate
 
     if not 0 < args.seconds <= 600:
         raise CommandError(f"--seconds {args.seconds}: expected a duration in (0, 600]")
-    if args.mapping and not args.bvh:
-        raise CommandError("--mapping applies to --bvh")
+    for flag in ("mapping", "asf"):
+        if getattr(args, flag) and not args.motion:
+            raise CommandError(f"--{flag} applies to --motion")
+    if args.style != "identity" and not args.motion:
+        raise CommandError("--style applies to --motion (the procedural source is always in the identity's style)")
     start = time.perf_counter()
     body = AnnyBody()
     identity = SyntheticIdentity.from_seed(args.identity_seed, body)
-    if args.bvh or args.hand_bvh:
-        from synth.retarget import bvh_motion
+    if args.motion or args.hand_bvh:
+        from synth.retarget import file_motion
 
-        motion = bvh_motion(body, identity, args.seconds, args.clip_seed, args.bvh, args.mapping, args.hand_bvh)
+        motion = file_motion(body, identity, args.seconds, args.clip_seed, args.motion, args.asf, args.mapping,
+                             args.hand_bvh, style=args.style == "identity")
     else:
         motion = identity.natural_motion(body, args.seconds, args.clip_seed)
     from synth.rig import default_rig, rig_from_file
@@ -193,7 +209,7 @@ def run_dataset(args: argparse.Namespace) -> int:
     out = build_dataset(args.out, config, splits, progress=not args.json)
     summary = json.loads((out / "dataset.json").read_text())
     if args.json:
-        print_json({"out": str(out), "splits": summary["splits"], "bvh_files": summary["bvh_files"]})
+        print_json({"out": str(out), "splits": summary["splits"], "motion_files": summary["motion_files"]})
     else:
         for name, split in summary["splits"].items():
             print(f"{name}: {split['clips']} clips of {split['frames_per_clip']} frames in {split['shards']} shards")

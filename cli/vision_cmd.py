@@ -149,7 +149,8 @@ def run_calibrate(args: argparse.Namespace) -> int:
     import yaml
 
     from body.cameras import load_rig
-    from synth.dataset import BenchmarkConfig, code_version
+    from body.provenance import code_version
+    from synth.dataset import BenchmarkConfig
     from tracker.calibration import fit_noise, measure
     from vision.checkpoint import load_checkpoint
     from vision.data import EgoViews

@@ -22,7 +22,7 @@ def main() -> None:
         clip, photos = Path(tmp) / "clip", Path(tmp) / "photos"
         rewind(["synth", "clip", "--out", str(clip), "--seconds", "1", "--identity-seed", "4"])
         rewind(["synth", "photos", "--out", str(photos), "--identity-seed", "4"])
-        from synth.clip import load_clip
+        from body.clip import load_clip
 
         loaded = load_clip(clip)
         frame = 20

@@ -83,14 +83,14 @@ def split_root(rotation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
 
 def measure(seeds: list[int]) -> tuple[BodyPrior, dict]:
     """The prior of the Anny identities `seeds` of the synthetic world."""
-    from tqdm import tqdm
+    from body.progress import progress_bar
 
     from body.models import load_body_model
     from synth.identity import SyntheticIdentity
 
     body = load_body_model("anny")
     shapes, poses = [], []
-    for seed in tqdm(seeds, desc="identities"):
+    for seed in progress_bar(seeds, desc="identities"):
         identity = SyntheticIdentity.from_seed(seed, body)
         shapes.append(np.asarray(identity.shape))
         poses.append(torch.as_tensor(identity.exemplar_poses(body).rotations, dtype=torch.float64))
@@ -104,7 +104,7 @@ def measure(seeds: list[int]) -> tuple[BodyPrior, dict]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from synth.dataset import code_version
+    from body.provenance import code_version
 
     p = argparse.ArgumentParser(description="Measure the enrolment regulariser on the synthetic training identities.")
     p.add_argument("--first-seed", type=int, default=0)

@@ -1,4 +1,4 @@
-"""BVH motion-capture reader: hierarchy and frames -> local rotations and translations in metres.
+"""BVH motion-capture reader: hierarchy and frames -> local rotations and translations.
 
 Semantics, fixed here once:
 
@@ -10,9 +10,9 @@ Semantics, fixed here once:
   Namco's, repeat the offsets in them). A joint without position channels uses its OFFSET.
 - A joint's local transform is translate(position) @ R; global = parent_global @ local.
 - Frame rate: frame times are written rounded (0.0333333), so a rate within 0.01 % of an
-  integer is taken as that integer. Output is resampled to `fps` (slerp for rotations,
-  linear for positions); frames whose time falls on a source frame are copied bit-exact.
-- Units: see `_detect_unit`.
+  integer is taken as that integer. Output is resampled to `fps` (`synth.mocap.resample`);
+  frames holding NaN or inf are bridged from their neighbours (up to `MAX_GAP_S`).
+- Units: never needed; see `read_bvh` and `_detect_unit`.
 """
 
 from __future__ import annotations
@@ -24,9 +24,9 @@ from itertools import islice
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-UNITS: dict[str, float] = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "inch": 0.0254}
+from synth.mocap import UNITS, MocapMotion, MotionFileError, check_unit, resample, usable_frames
+
 _AXES = {"x": 0, "y": 1, "z": 2}
 _CHANNEL = re.compile(r"^([xyz])(position|rotation)$", re.IGNORECASE)
 
@@ -42,56 +42,20 @@ _BODY_WORDS = re.compile(r"hip|pelvis|spine|chest|neck|head|leg|thigh|knee|foot|
 _FINGER_WORDS = re.compile(r"thumb|index|middle|ring|pinky|little|finger")
 
 
-class BvhError(ValueError):
-    """A malformed BVH file, or one whose unit cannot be told; the message names the file."""
+class BvhError(MotionFileError):
+    """A malformed BVH file; the message names the file and the line or frame."""
 
 
-@dataclass(frozen=True, eq=False)
-class BvhMotion:
-    names: tuple[str, ...]
-    parents: tuple[int, ...]  # -1 for a root; parents come before their children
-    offsets: np.ndarray  # (J, 3) metres
-    end_sites: dict[int, np.ndarray]  # joint index -> (3,) End Site offset, metres
-    rotations: np.ndarray  # (T, J, 3, 3) local rotations
-    positions: np.ndarray  # (T, J, 3) local translations, metres
-    fps: float
-    source_fps: float
-    unit: str
-    scale_to_m: float
+def read_bvh(path: str | Path, fps: float | None = 30.0, unit: str | None = None) -> MocapMotion:
+    """Read a `.bvh` or gzipped BVH file, resampled to `fps` (None: the file's rate).
 
-    def _forward(self) -> tuple[np.ndarray, np.ndarray]:
-        """(T, J, 3, 3) global rotations and (T, J, 3) global positions."""
-        rot = np.empty_like(self.rotations)
-        pos = np.empty_like(self.positions)
-        for j, p in enumerate(self.parents):
-            if p < 0:
-                rot[:, j] = self.rotations[:, j]
-                pos[:, j] = self.positions[:, j]
-            else:
-                rot[:, j] = rot[:, p] @ self.rotations[:, j]
-                pos[:, j] = pos[:, p] + np.einsum("tab,tb->ta", rot[:, p], self.positions[:, j])
-        return rot, pos
-
-    def global_rotations(self) -> np.ndarray:
-        """(T, J, 3, 3) joint orientations in the file's world frame."""
-        return self._forward()[0]
-
-    def global_positions(self) -> np.ndarray:
-        """(T, J, 3) joint positions in the file's world frame, metres."""
-        return self._forward()[1]
-
-    def end_site_positions(self) -> dict[int, np.ndarray]:
-        """Joint index -> (T, 3) position of its End Site (the tip), metres."""
-        rot, pos = self._forward()
-        return {j: pos[:, j] + rot[:, j] @ off for j, off in self.end_sites.items()}
-
-
-def read_bvh(path: str | Path, fps: float | None = 30.0, unit: str = "auto") -> BvhMotion:
-    """Read a `.bvh` or gzipped BVH file, resampled to `fps` (None: the file's rate)."""
+    `unit` (one of UNITS) converts lengths to metres; by default the unit is told from
+    the skeleton's size where that is unambiguous, and lengths otherwise stay in file
+    units (`unit=None` on the result), which retargeting does not need.
+    """
     path = Path(path)
     src = path.name
-    if unit != "auto" and unit not in UNITS:
-        raise BvhError(f"{src}: unknown unit {unit!r}; use 'auto' or one of {', '.join(UNITS)}")
+    scale = check_unit(unit, src)
     if fps is not None and not fps > 0:
         raise BvhError(f"{src}: fps must be positive, got {fps}")
     raw = path.read_bytes()
@@ -101,22 +65,25 @@ def read_bvh(path: str | Path, fps: float | None = 30.0, unit: str = "auto") -> 
 
     skel, motion_at = _parse_hierarchy(lines, src)
     source_fps, data = _parse_motion(lines, motion_at, sum(len(c) for c in skel.channels), src)
-    if unit == "auto":
-        unit = _detect_unit(skel, src)
-    scale = UNITS[unit]
+    if unit is None:
+        unit = _detect_unit(skel)
+        scale = UNITS[unit] if unit else None
 
     offsets = np.asarray(skel.offsets, dtype=np.float64).reshape(-1, 3)
+    if not np.isfinite(offsets).all() or not all(np.isfinite(o).all() for o in skel.end_sites.values()):
+        raise BvhError(f"{src}: an OFFSET holds NaN or inf")
     rotations, positions = _channels_to_transforms(skel.channels, offsets, data)
-    if fps is not None and fps != source_fps:
-        rotations, positions = _resample(rotations, positions, source_fps, fps)
-    return BvhMotion(
+    good = usable_frames(rotations, positions, source_fps, src, BvhError)
+    rotations, positions = resample(rotations, positions, good, source_fps, fps or source_fps)
+    k = scale or 1.0
+    return MocapMotion(
         names=tuple(skel.names),
         parents=tuple(skel.parents),
-        offsets=offsets * scale,
-        end_sites={j: np.asarray(o, dtype=np.float64) * scale for j, o in skel.end_sites.items()},
+        offsets=offsets * k,
+        end_sites={j: np.asarray(o, dtype=np.float64) * k for j, o in skel.end_sites.items()},
         rotations=rotations,
-        positions=positions * scale,
-        fps=float(fps if fps is not None else source_fps),
+        positions=positions * k,
+        fps=float(fps or source_fps),
         source_fps=source_fps,
         unit=unit,
         scale_to_m=scale,
@@ -307,30 +274,6 @@ def _axis_rotation(axis: int, degrees: np.ndarray) -> np.ndarray:
     return m
 
 
-def _resample(
-    rotations: np.ndarray, positions: np.ndarray, source_fps: float, fps: float
-) -> tuple[np.ndarray, np.ndarray]:
-    """Frames at k / fps over the clip's duration: slerp for rotations, linear for positions."""
-    T, J = rotations.shape[:2]
-    if T < 2:
-        return rotations, positions
-    n = int(np.floor((T - 1) * fps / source_fps + 1e-9)) + 1
-    u = np.arange(n) * (source_fps / fps)  # fractional source frame of each output frame
-    i0 = np.minimum(np.floor(u + 1e-9).astype(int), T - 1)
-    w = u - i0
-    w[np.abs(w) < 1e-9] = 0.0  # on a source frame: copy it exactly
-    i1 = np.minimum(i0 + 1, T - 1)
-
-    r0 = Rotation.from_matrix(rotations[i0].reshape(-1, 3, 3))
-    r1 = Rotation.from_matrix(rotations[i1].reshape(-1, 3, 3))
-    step = (r0.inv() * r1).as_rotvec() * np.repeat(w, J)[:, None]
-    slerped = (r0 * Rotation.from_rotvec(step)).as_matrix().reshape(n, J, 3, 3)
-    exact = (w == 0)[:, None, None, None]
-    rot = np.where(exact, rotations[i0], slerped)
-    pos = positions[i0] * (1 - w)[:, None, None] + positions[i1] * w[:, None, None]
-    return rot, pos
-
-
 def _span(skel: _Skeleton) -> float:
     """The skeleton's span in file units: the longest path along the bones between two
     joints or End Sites (the tree's diameter, bone length = |OFFSET|).
@@ -385,26 +328,21 @@ def _looks_like_hand(names: list[str]) -> bool:
     return not any(_BODY_WORDS.search(n) for n in lowered) and any(_FINGER_WORDS.search(n) for n in lowered)
 
 
-def _detect_unit(skel: _Skeleton, src: str) -> str:
-    """The unit that gives the skeleton a plausible size.
+def _detect_unit(skel: _Skeleton) -> str | None:
+    """The unit that gives the skeleton a plausible size, or None when no unit clearly does.
 
     The span (`_span`) in each candidate unit is compared with a typical subject's: a
     body's (~2 m fingertip to toe) or, for a skeleton that looks like a hand, a hand's
     (~0.3 m). The unit nearest the typical span (in log) wins if it is plausible and no
-    other plausible unit comes within a factor of 1.5 of being as near.
+    other plausible unit comes within a factor of 1.5 of being as near. CMU's own unit
+    (1/0.45 inch) is none of them: such a file keeps its lengths in file units.
     """
-    hand = _looks_like_hand(skel.names)
-    typical, low, high = _HAND_SPAN if hand else _BODY_SPAN
+    typical, low, high = _HAND_SPAN if _looks_like_hand(skel.names) else _BODY_SPAN
     span = _span(skel)
     scored = sorted((abs(np.log(span * s / typical)) if span > 0 else np.inf, u) for u, s in UNITS.items())
     plausible = [(d, u) for d, u in scored if low <= span * UNITS[u] <= high]
-    what = "hand" if hand else "body"
     if not plausible or plausible[0][1] != scored[0][1] or (
         len(plausible) > 1 and plausible[1][0] - plausible[0][0] < _UNIT_MARGIN
     ):
-        options = ", ".join(f"{span * UNITS[u]:.3g} m in {u}" for _, u in scored[:3])
-        raise BvhError(
-            f"{src}: cannot tell the unit from the skeleton's size (a {what} spanning {span:.4g} file units: "
-            f"{options}); pass unit= one of {', '.join(UNITS)}"
-        )
+        return None
     return plausible[0][1]

@@ -10,7 +10,8 @@ Layout written by `build_dataset`:
         camera_poses (N, T, 2, 4, 4)  camera-to-world as a tracker receives them
         detections (N, T, 2, 56, 3)   simulated detector output [u, v, confidence]
         visible (N, T, 2, 56)         true visibility (field of view and self-occlusion)
-        identity_seed, clip_seed (N,), source (N,) "procedural" | BVH file name
+        identity_seed, clip_seed (N,), source (N,) "procedural" | motion file name
+        style, content (N,)           the motion file's labels ("" for procedural clips)
 
 A shard appears atomically (written aside, then renamed), so an interrupted build
 resumes where it stopped. `OnTheFlyWindows` makes the same items without any files.
@@ -22,7 +23,6 @@ import dataclasses
 import json
 import os
 import shutil
-import subprocess
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -32,6 +32,8 @@ import torch
 
 from body.cameras import save_rig
 from body.identity import IdentityPrior
+from body.provenance import code_version
+from synth.motion_library import MotionFile, MotionFolder, motion_files
 from synth.observations import DetectorNoise
 from synth.rig import PoseNoise, default_rig
 
@@ -39,7 +41,8 @@ if TYPE_CHECKING:
     from synth.motion import Motion
     from synth.simulate import SimulatedClip
 
-FIELDS = ("keypoints", "camera_poses", "detections", "visible", "identity_seed", "clip_seed", "source")
+FIELDS = ("keypoints", "camera_poses", "detections", "visible", "identity_seed", "clip_seed", "source", "style",
+          "content")
 
 
 @dataclass(frozen=True)
@@ -49,7 +52,12 @@ class SplitConfig:
     clips_per_identity: int
     clip_frames: int
     first_clip_seed: int = 0
-    sources: tuple[str, ...] = ("procedural", "bvh")
+    sources: tuple[str, ...] = ("procedural", "mocap")
+
+    def __post_init__(self) -> None:
+        unknown = [s for s in self.sources if s not in ("procedural", "mocap")]
+        if unknown:
+            raise ValueError(f"unknown clip source(s) {', '.join(unknown)}: use procedural and/or mocap")
 
     def identity_seeds(self) -> list[int]:
         return list(range(self.first_identity_seed, self.first_identity_seed + self.identities))
@@ -60,8 +68,10 @@ class BenchmarkConfig:
     name: str
     splits: dict[str, SplitConfig]
     fps: float = 30.0
-    bvh_fraction: float = 0.5
-    bvh_dir: str = "mocap/bandai_namco_1"
+    # share of clips from motion capture, drawn from the files of `motion_dirs`; clips fall
+    # back to the procedural source where no file is found (the data is optional)
+    mocap_fraction: float = 0.5
+    motion_dirs: tuple[MotionFolder, ...] = (MotionFolder("mocap/bandai_namco_1"),)
     render: bool = False
     pose_noise: PoseNoise = field(default_factory=PoseNoise)
     detector: DetectorNoise = field(default_factory=DetectorNoise)
@@ -87,6 +97,8 @@ class BenchmarkConfig:
             return cls(
                 splits=splits,
                 pose_noise=PoseNoise(**data.pop("pose_noise", {})),
+                motion_dirs=tuple(MotionFolder(**d) if isinstance(d, dict) else MotionFolder(d)
+                                  for d in data.pop("motion_dirs", ["mocap/bandai_namco_1"])),
                 detector=DetectorNoise(**{k: tuple(v) if isinstance(v, list) else v
                                           for k, v in data.pop("detector", {}).items()}),
                 **data,
@@ -103,15 +115,6 @@ def data_root() -> Path:
     return Path(os.environ.get("REWIND_DATA", Path(__file__).resolve().parents[2] / "shared" / "data"))
 
 
-def code_version() -> str:
-    try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).resolve().parent, check=True)
-        return out.stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-
-
 class ClipMaker:
     """Makes the clips of a benchmark, one (identity, clip seed) at a time."""
 
@@ -121,8 +124,7 @@ class ClipMaker:
         self.config = config
         self.body = body or AnnyBody()
         self.rig = default_rig()
-        folder = data_root() / config.bvh_dir
-        self.bvh_files = sorted(folder.glob("*.bvh*")) if folder.is_dir() else []
+        self.motion_files: list[MotionFile] = [f for d in config.motion_dirs for f in motion_files(d, data_root())]
         self._identities: dict[int, Any] = {}
         self._priors: dict[int, IdentityPrior] = {}
 
@@ -138,20 +140,21 @@ class ClipMaker:
             self._priors[seed] = self.identity(seed).prior(self.body)
         return self._priors[seed]
 
-    def motion(self, identity_seed: int, clip_seed: int, frames: int, sources: tuple[str, ...]) -> tuple[Motion, str]:
-        """The clip's motion performed by the identity, and its source ("procedural" or a
-        BVH file name)."""
-        from synth.retarget import bvh_motion
+    def motion(self, identity_seed: int, clip_seed: int, frames: int,
+               sources: tuple[str, ...]) -> tuple[Motion, MotionFile | None]:
+        """The clip's motion performed by the identity, and the motion file it came from
+        (None: the procedural source)."""
+        from synth.retarget import file_motion
 
         identity = self.identity(identity_seed)
         rng = np.random.default_rng([identity_seed, 7, clip_seed])
-        if "bvh" in sources and self.bvh_files and rng.random() < self.config.bvh_fraction:
-            path = self.bvh_files[rng.integers(len(self.bvh_files))]
-            candidate = bvh_motion(self.body, identity, None, clip_seed, path)
+        if "mocap" in sources and self.motion_files and rng.random() < self.config.mocap_fraction:
+            file = self.motion_files[rng.integers(len(self.motion_files))]
+            candidate = file_motion(self.body, identity, None, clip_seed, file.path, file.asf)
             if len(candidate) >= frames:
                 start = int(rng.integers(len(candidate) - frames + 1))
-                return candidate.window(start, start + frames), path.name
-        return identity.natural_motion(self.body, frames / self.config.fps, clip_seed), "procedural"
+                return candidate.window(start, start + frames), file
+        return identity.natural_motion(self.body, frames / self.config.fps, clip_seed), None
 
     def simulate(self, identity_seed: int, clip_seed: int, motion: Motion, render: bool) -> SimulatedClip:
         from synth.simulate import SimulationConfig, simulate
@@ -163,7 +166,7 @@ class ClipMaker:
         )
 
     def make(self, identity_seed: int, clip_seed: int, frames: int, sources: tuple[str, ...]) -> dict[str, Any]:
-        motion, source = self.motion(identity_seed, clip_seed, frames, sources)
+        motion, file = self.motion(identity_seed, clip_seed, frames, sources)
         sim = self.simulate(identity_seed, clip_seed, motion, self.config.render)
         return {
             "keypoints": sim.keypoints.astype(np.float32),
@@ -172,7 +175,9 @@ class ClipMaker:
             "visible": sim.observations["visible"],
             "identity_seed": identity_seed,
             "clip_seed": clip_seed,
-            "source": source,
+            "source": file.path.name if file else "procedural",
+            "style": file.style if file else "",
+            "content": file.content if file else "",
         }
 
 
@@ -183,13 +188,13 @@ def split_jobs(split: SplitConfig) -> list[tuple[int, int]]:
 
 def build_dataset(out: str | Path, config: BenchmarkConfig, splits: list[str] | None = None, progress=True) -> Path:
     """Write (or finish writing) the benchmark under `out`."""
-    from tqdm import tqdm
+    from body.progress import progress_bar as tqdm
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     maker = ClipMaker(config)
     save_rig(maker.rig, out / "rig.json")
-    summary = {"config": config.to_dict(), "code_version": code_version(), "bvh_files": len(maker.bvh_files),
+    summary = {"config": config.to_dict(), "code_version": code_version(), "motion_files": len(maker.motion_files),
                "splits": {}}
     for name in splits or list(config.splits):
         split = config.splits[name]
@@ -292,7 +297,7 @@ class OnTheFlyWindows(torch.utils.data.Dataset):
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         if self._maker is None:  # built in each worker process
-            self._maker = ClipMaker(dataclasses.replace(self.config, bvh_fraction=0.0, render=False))
+            self._maker = ClipMaker(dataclasses.replace(self.config, mocap_fraction=0.0, render=False))
         seed = self.identity_seeds[i % len(self.identity_seeds)]
         clip = self._maker.make(seed, 10_000 + i, self.window, ("procedural",))
         item = {key: torch.as_tensor(np.asarray(clip[key])) for key in FIELDS[:4]}

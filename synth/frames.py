@@ -30,7 +30,8 @@ import cv2
 import numpy as np
 import torch
 
-from synth.dataset import BenchmarkConfig, ClipMaker, code_version
+from body.provenance import code_version
+from synth.dataset import BenchmarkConfig, ClipMaker
 from synth.motion import Motion
 
 EGO_FIELDS = ("images", "uv", "in_view", "occluded")
@@ -67,7 +68,7 @@ def build_ego_frames(out: str | Path, frames: EgoFrameSet, config: BenchmarkConf
 
     def render(job):
         identity_seed, clip_seed = job
-        motion, _ = maker.motion(identity_seed, clip_seed, frames.frames_per_clip * frames.stride, ("procedural", "bvh"))
+        motion, _ = maker.motion(identity_seed, clip_seed, frames.frames_per_clip * frames.stride, ("procedural", "mocap"))
         sampled = Motion(motion.rotations[:: frames.stride], motion.translation[:: frames.stride],
                          motion.fps / frames.stride)
         sim = maker.simulate(identity_seed, clip_seed, sampled, render=True)
@@ -135,7 +136,7 @@ def load_frames(root: str | Path) -> tuple[dict, list[dict[str, np.ndarray]]]:
 
 def _build(out: Path, kind: str, frame_set: dict, config: BenchmarkConfig, jobs: list, per_shard: int, render,
            fields: tuple[str, ...], progress: bool) -> Path:
-    from tqdm import tqdm
+    from body.progress import progress_bar as tqdm
 
     out.mkdir(parents=True, exist_ok=True)
     shards = [jobs[a : a + per_shard] for a in range(0, len(jobs), per_shard)]

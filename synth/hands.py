@@ -14,10 +14,10 @@ import numpy as np
 import torch
 
 from body.models.anny_model import AnnyBody
-from synth.bvh import BvhMotion
+from synth.mocap import MocapMotion
 from synth.joint_map import map_skeleton
 from synth.motion import Motion
-from synth.retarget import _frame, _rest_positions, _smallest_rotation
+from synth.skeleton_geometry import frame, smallest_rotation
 
 FINGER_NUMBER = {"thumb": 1, "index": 2, "middle": 3, "ring": 4, "pinky": 5}
 _JOINT_NUMBER = {"cmc": 1, "mcp": 2, "ip": 3}  # thumb
@@ -40,7 +40,7 @@ def _anny_bone(canonical: str, suffix: str) -> str:
     return f"finger{FINGER_NUMBER[finger]}-{number}.{suffix}"
 
 
-def splice_hand(body: AnnyBody, shape: torch.Tensor, motion: Motion, hand: BvhMotion, side: str) -> Motion:
+def splice_hand(body: AnnyBody, shape: torch.Tensor, motion: Motion, hand: MocapMotion, side: str) -> Motion:
     """`motion` with the fingers of its `side` hand replaced by the captured ones. The
     capture loops (back and forth) when it is shorter than the motion."""
     joint_map = map_skeleton(hand.names, hand.parents)
@@ -49,7 +49,7 @@ def splice_hand(body: AnnyBody, shape: torch.Tensor, motion: Motion, hand: BvhMo
     s = "L" if side == "left" else "R"
     last = {c: hand.names.index(src[-1]) for c, src in joint_map.joints.items()}
     first = {c: hand.names.index(src[0]) for c, src in joint_map.joints.items()}
-    rest = _rest_positions(hand)
+    rest = hand.rest_positions()
     bone = {n: i for i, n in enumerate(body.joint_names)}
     heads = body.reference_bone_heads(shape)[0].double().numpy()
 
@@ -57,8 +57,10 @@ def splice_hand(body: AnnyBody, shape: torch.Tensor, motion: Motion, hand: BvhMo
         return heads[bone["wrist." + s]] if c == "wrist" else heads[bone[_anny_bone(c, s)]]
 
     # the capture's wrist frame -> the Anny hand's reference frame
-    capture = _frame(rest[first["middle_mcp"]] - rest[first["wrist"]], rest[first["index_mcp"]] - rest[first["pinky_mcp"]])
-    anny = _frame(anny_head("middle_mcp") - anny_head("wrist"), anny_head("index_mcp") - anny_head("pinky_mcp"))
+    capture = frame(rest[first["middle_mcp"]] - rest[first["wrist"]], rest[first["index_mcp"]] - rest[first["pinky_mcp"]])
+    anny = frame(anny_head("middle_mcp") - anny_head("wrist"), anny_head("index_mcp") - anny_head("pinky_mcp"))
+    if capture is None:
+        raise ValueError("the hand capture's knuckles are in line with its wrist: cannot tell how the hand is turned")
     M = anny @ capture.T
 
     G = hand.global_rotations()
@@ -82,7 +84,7 @@ def splice_hand(body: AnnyBody, shape: torch.Tensor, motion: Motion, hand: BvhMo
                 d_capture = M @ (rest[first[f"{finger}_{nxt}"]] - rest[first[c]])
                 d_anny = anny_head(f"{finger}_{nxt}") - anny_head(c)
                 if np.linalg.norm(d_capture) > 1e-6:
-                    q = _smallest_rotation(q @ d_anny, d_capture) @ q
+                    q = smallest_rotation(q @ d_anny, d_capture) @ q
             j = bone[_anny_bone(c, s)]
             delta[:, j] = delta[:, bone["wrist." + s]] @ (M @ relative[:, last[c]] @ M.T) @ q
             rotations[:, j] = np.swapaxes(delta[:, parents[j]], -1, -2) @ delta[:, j]

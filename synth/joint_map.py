@@ -160,6 +160,24 @@ _SCHEMES: tuple[_Scheme, ...] = (
         ("spine", "spine1", "chest", "chest1", "chest2", "chest3", "chest4"),
     ),
     _body(
+        "cmu_asf",  # CMU's ASF/AMC bone names (synth.asf_amc: each bone is the joint at its start)
+        ("l", "r"),
+        {
+            "hips": ("root",),
+            "neck": ("lowerneck",),
+            "head": ("head",),
+            "clavicle": ("{s}clavicle",),
+            "upper_arm": ("{s}humerus",),
+            "forearm": ("{s}radius",),
+            "hand": ("{s}wrist",),
+            "thigh": ("{s}femur",),
+            "shin": ("{s}tibia",),
+            "foot": ("{s}foot",),
+            "toe": ("{s}toes",),
+        },
+        ("lowerback", "upperback", "thorax"),
+    ),
+    _body(
         "biped",  # 3ds Max Biped ("Bip01 L Thigh")
         ("l", "r"),
         {
@@ -247,8 +265,10 @@ def _depth(j: int, parents: Sequence[int]) -> int:
 
 
 def _spine_chain(joints: dict[str, list[int]], scheme: _Scheme, keys: dict[str, int], parents) -> list[int]:
-    """Torso joints above the hips and below the neck (or head), lowest first: the path
-    between them when the parents are known, else the scheme's torso names present."""
+    """Torso joints above the hips, lowest first, up to the one the arms hang from (below
+    the neck, or the head): the path between them when the parents are known, else the
+    scheme's torso names present. Joints between the arms' branch and the neck (CMU's
+    `lowerneck`) are neck segments, not the chest."""
     top = (joints.get("neck") or joints.get("head") or [None])[0]
     if "hips" in joints and top is not None and parents is not None:
         hips, path, j = joints["hips"][-1], [], parents[top]
@@ -256,8 +276,17 @@ def _spine_chain(joints: dict[str, list[int]], scheme: _Scheme, keys: dict[str, 
             path.append(j)
             j = parents[j]
         if j == hips:
-            return path[::-1]
+            path = path[::-1]
+            branch = [_first_ancestor_in(joints[c][0], path, parents) for s in SIDES
+                      for c in (f"{s}_clavicle", f"{s}_upper_arm") if c in joints][:1]
+            return path[: path.index(branch[0]) + 1] if branch and branch[0] is not None else path
     return [keys[n] for n in scheme.spine if n in keys]
+
+
+def _first_ancestor_in(j: int, chain: list[int], parents: Sequence[int]) -> int | None:
+    while j >= 0 and j not in chain:
+        j = parents[j]
+    return j if j >= 0 else None
 
 
 def _fingers(keys: dict[str, int]) -> dict[str, list[int]]:

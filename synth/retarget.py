@@ -1,4 +1,4 @@
-"""BVH motion onto the Anny body of any identity.
+"""Motion capture (BVH, ASF/AMC) onto the Anny body of any identity.
 
 Only rotations transfer, so the keypoints keep the identity's own bone lengths. For each
 mapped bone the world rotation relative to the BVH rest pose is applied to the Anny bone
@@ -19,10 +19,16 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from scipy.spatial.transform import Rotation
+
 from body.models.anny_model import AnnyBody
-from synth.bvh import BvhMotion, read_bvh
+from synth.bvh import read_bvh
+from synth.grounding import ground_motion
+from synth.hands import hand_side, splice_hand
 from synth.joint_map import JointMap, load_mapping, map_skeleton
+from synth.mocap import MocapMotion, MotionFileError, read_motion
 from synth.motion import Motion
+from synth.skeleton_geometry import frame, smallest_rotation
 
 # canonical joint -> Anny bone it drives
 ANNY_BONE = {
@@ -75,55 +81,46 @@ PARENT = {
 LATERAL = {"hips": ("left_thigh", "right_thigh"), "chest": ("left_upper_arm", "right_upper_arm")}
 
 
-def _frame(primary: np.ndarray, lateral: np.ndarray) -> np.ndarray:
-    """(3, 3) orthonormal columns: lateral (made orthogonal), primary x lateral, primary."""
-    p = primary / np.linalg.norm(primary)
-    x = lateral - np.dot(lateral, p) * p
-    x /= np.linalg.norm(x)
-    return np.stack([x, np.cross(p, x), p], axis=1)
-
-
-def _smallest_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(3, 3) the smallest rotation turning direction a onto direction b."""
-    from scipy.spatial.transform import Rotation
-
-    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
-    axis = np.cross(a, b)
-    s, c = np.linalg.norm(axis), np.dot(a, b)
-    if s < 1e-9:
-        if c > 0:
-            return np.eye(3)
-        ortho = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
-        return Rotation.from_rotvec(np.pi * ortho / np.linalg.norm(ortho)).as_matrix()
-    return Rotation.from_rotvec(axis / s * np.arctan2(s, c)).as_matrix()
-
-
-def _world_axes(bvh: BvhMotion, index: dict[str, int]) -> np.ndarray:
+def _world_axes(source: MocapMotion, index: dict[str, int]) -> np.ndarray:
     """(3, 3) rotation from the file's world axes to the project's: its up (mean hips
     to head) becomes +Z, and the first frame's left (thighs) becomes +X."""
-    pos = bvh.global_positions()
+    pos = source.global_positions()
     up = (pos[:, index["head"]] - pos[:, index["hips"]]).mean(axis=0)
     left = pos[0, index["left_thigh"]] - pos[0, index["right_thigh"]]
-    return _frame(up, left).T
+    axes = frame(up, left)
+    if axes is None:
+        raise MotionFileError("cannot tell up from left in this skeleton: its head is not above its hips, "
+                              "or its thighs are at one place")
+    return axes.T
 
 
-def _rest_positions(bvh: BvhMotion) -> np.ndarray:
-    """(J, 3) joint positions of the zero-rotation rest pose, from the offsets."""
-    rest = np.zeros((len(bvh.names), 3))
-    for j, p in enumerate(bvh.parents):
-        rest[j] = bvh.offsets[j] if p < 0 else rest[p] + bvh.offsets[j]
-    return rest
+def _bone_direction(rest: np.ndarray, first: dict[str, int], c: str, tol: float) -> tuple[str, np.ndarray] | None:
+    """(child, direction) of canonical joint `c` in the rest pose: towards its CHILD, or,
+    when that sits at the same place (CMU's `Neck` at `Spine1`), the CHILD's CHILD."""
+    child = CHILD.get(c)
+    while child is not None and child in first:
+        d = rest[first[child]] - rest[first[c]]
+        if np.linalg.norm(d) > tol:
+            return child, d
+        child = CHILD.get(child)
+    return None
 
 
-def retarget(body: AnnyBody, shape: torch.Tensor, bvh: BvhMotion, joint_map: JointMap) -> Motion:
+def retarget(body: AnnyBody, shape: torch.Tensor, source: MocapMotion, joint_map: JointMap) -> Motion:
     """Local-ref rotations (T, 104, 3, 3) and root translation driving Anny (`shape`
-    (1, 6)) like the BVH skeleton, before grounding."""
+    (1, 6)) like the source skeleton, before grounding. Needs no unit: rotations carry
+    over, and the root path is scaled by the ratio of leg lengths."""
     if joint_map.kind != "body":
-        raise ValueError("a hand-only BVH gives finger motion; use it as --hand-bvh")
-    index = {c: bvh.names.index(src[-1]) for c, src in joint_map.joints.items() if c in ANNY_BONE or c.endswith("toe")}
-    first = {c: bvh.names.index(src[0]) for c, src in joint_map.joints.items()}
-    C = _world_axes(bvh, index)
-    rest_bvh = _rest_positions(bvh) @ C.T
+        raise ValueError("a hand-only skeleton gives finger motion; use it as --hand-bvh")
+    index = {c: source.names.index(src[-1]) for c, src in joint_map.joints.items()
+             if c in ANNY_BONE or c.endswith("toe")}
+    first = {c: source.names.index(src[0]) for c, src in joint_map.joints.items()}
+    C = _world_axes(source, index)
+    rest_src = source.rest_positions() @ C.T
+    leg = _leg_length(lambda c: rest_src[first[c]])
+    if not leg > 0:
+        raise MotionFileError("the skeleton's legs have no length (hip, knee and ankle at one place)")
+    tol = 1e-3 * leg  # lengths below this are joints at one place, in any unit
     heads = body.reference_bone_heads(shape)[0].double().numpy()
     bone = {n: i for i, n in enumerate(body.joint_names)}
     anny_head = {c: heads[bone[b]] for c, b in ANNY_BONE.items()}
@@ -134,31 +131,27 @@ def retarget(body: AnnyBody, shape: torch.Tensor, bvh: BvhMotion, joint_map: Joi
     for c in ANNY_BONE:  # parents come before children in ANNY_BONE's order
         if c not in index:
             continue
-        if c in LATERAL and all(k in index for k in LATERAL[c]) and CHILD[c] in first:
+        pointing = _bone_direction(rest_src, first, c, tol)
+        if c in LATERAL and pointing and all(k in index for k in LATERAL[c]):
+            child, d_src = pointing
             a, b = LATERAL[c]
-            d_bvh = rest_bvh[first[CHILD[c]]] - rest_bvh[first[c]]
-            d_anny = anny_head[CHILD[c]] - anny_head[c]
-            Q[c] = _frame(d_bvh, rest_bvh[first[a]] - rest_bvh[first[b]]) @ _frame(
-                d_anny, anny_head[a] - anny_head[b]).T
-            continue
+            src_frame = frame(d_src, rest_src[first[a]] - rest_src[first[b]])
+            if src_frame is not None:
+                Q[c] = src_frame @ frame(anny_head[child] - anny_head[c], anny_head[a] - anny_head[b]).T
+                continue
         parent = PARENT.get(c)
         while parent is not None and parent not in Q:
             parent = PARENT.get(parent)
         q = Q.get(parent, np.eye(3))
-        child = CHILD.get(c)
-        if child in first and child in anny_head:
-            d_bvh = rest_bvh[first[child]] - rest_bvh[first[c]]
-            d_anny = anny_head[child] - anny_head[c]
-            if np.linalg.norm(d_bvh) > 1e-6:
-                q = _smallest_rotation(q @ d_anny, d_bvh) @ q
+        if pointing and pointing[0] in anny_head:
+            child, d_src = pointing
+            q = smallest_rotation(q @ (anny_head[child] - anny_head[c]), d_src) @ q
         Q[c] = q
 
-    G = np.einsum("ab,tjbc,dc->tjad", C, bvh.global_rotations(), C)  # world deltas from the BVH rest
+    G = np.einsum("ab,tjbc,dc->tjad", C, source.global_rotations(), C)  # world deltas from the rest
     if "head" in Q and "chest" in Q:
-        # A BVH rest pose says nothing about where its head looks, and the head sets the
+        # A rest pose says nothing about where its head looks, and the head sets the
         # camera view: on average over the clip, the head faces where the chest faces.
-        from scipy.spatial.transform import Rotation
-
         on_chest = np.swapaxes(G[:, index["chest"]], -1, -2) @ G[:, index["head"]]
         Q["head"] = Rotation.from_matrix(on_chest).mean().as_matrix().T @ Q["chest"]
     frames = len(G)
@@ -174,9 +167,9 @@ def retarget(body: AnnyBody, shape: torch.Tensor, bvh: BvhMotion, joint_map: Joi
     for j in range(1, len(body.joint_names)):
         local[:, j] = np.swapaxes(delta[:, parents[j]], -1, -2) @ delta[:, j]
 
-    hips = bvh.global_positions()[:, index["hips"]] @ C.T
-    ratio = _leg_length(anny_head.__getitem__) / _leg_length(lambda c: rest_bvh[first[c]])
-    return Motion(local, ratio * (hips - hips[0]), bvh.fps)
+    hips = source.global_positions()[:, index["hips"]] @ C.T
+    ratio = _leg_length(anny_head.__getitem__) / leg
+    return Motion(local, ratio * (hips - hips[0]), source.fps)
 
 
 def _leg_length(head_of) -> float:
@@ -185,32 +178,71 @@ def _leg_length(head_of) -> float:
                      for a, b in (("thigh", "shin"), ("shin", "foot"))))
 
 
-def bvh_motion(
+def file_motion(
     body: AnnyBody,
     identity,
     seconds: float | None,
     clip_seed: int,
-    bvh_path: str | Path | None,
+    motion_path: str | Path | None,
+    asf_path: str | Path | None = None,
     mapping_path: str | Path | None = None,
     hand_bvh_path: str | Path | None = None,
+    style: bool = True,
 ) -> Motion:
-    """A BVH body motion performed by `identity` (its style, fingers, feet on the floor),
-    cut to `seconds` when given."""
+    """A motion file (BVH, or AMC with its `asf_path`) performed by `identity`, feet on
+    the floor, cut to `seconds` when given. With `style` the identity's way of moving
+    (tempo, posture, amplitude) and procedural fingers are laid over it; without, the
+    source motion is performed as it is, on the identity's body."""
     from synth.identity import stream
 
-    if bvh_path is None:
-        raise ValueError("--hand-bvh needs a body motion: give --bvh as well")
-    bvh = read_bvh(bvh_path)
+    if motion_path is None:
+        raise ValueError("--hand-bvh needs a body motion: give --motion as well")
+    source = read_motion(motion_path, asf_path)
     mapping = load_mapping(mapping_path) if mapping_path else None
-    joint_map = map_skeleton(bvh.names, bvh.parents, mapping)
-    motion = retarget(body, identity.shape_tensor(), bvh, joint_map)
-    rng = stream(identity.seed, "motion", clip_seed)
-    performed = identity.perform(body, motion, rng, plant=False)
+    joint_map = map_skeleton(source.names, source.parents, mapping)
+    try:
+        motion = retarget(body, identity.shape_tensor(), source, joint_map)
+    except MotionFileError as e:
+        raise MotionFileError(f"{Path(motion_path).name}: {e}") from None
+    if style:
+        performed = identity.perform(body, motion, stream(identity.seed, "motion", clip_seed), plant=False)
+    else:
+        performed = ground_motion(body, identity.shape_tensor(), motion)
     if seconds is not None:  # after the style's retiming, which changes the length
         performed = performed.window(0, int(round(seconds * performed.fps)))
     if hand_bvh_path is not None:
-        from synth.hands import hand_side, splice_hand
-
         performed = splice_hand(body, identity.shape_tensor(), performed, read_bvh(hand_bvh_path),
                                 hand_side(hand_bvh_path))
     return performed
+
+
+# The 8 limb segments a retarget must reproduce: (canonical from, to) of the source and
+# (keypoint from, to) of the 56 layout, per side.
+LIMB_SEGMENTS = tuple(
+    ((f"{s}_{a}", f"{s}_{b}"), (f"{s}_{ka}", f"{s}_{kb}"))
+    for s in ("left", "right")
+    for (a, b), (ka, kb) in (
+        (("upper_arm", "forearm"), ("shoulder", "elbow")),
+        (("forearm", "hand"), ("elbow", "wrist")),
+        (("thigh", "shin"), ("hip", "knee")),
+        (("shin", "foot"), ("knee", "ankle")),
+    )
+)
+
+
+def limb_direction_error(source: MocapMotion, joint_map: JointMap, keypoints: np.ndarray) -> float:
+    """Mean angle in degrees, over frames and the 8 limb segments, between the source
+    skeleton's limbs (in the project's axes) and those of `keypoints` (T, 56, 3), the
+    source performed frame for frame (`style=False`)."""
+    from body import skeleton
+
+    index = {c: source.names.index(src[-1]) for c, src in joint_map.joints.items()}
+    first = {c: source.names.index(src[0]) for c, src in joint_map.joints.items()}
+    pos = source.global_positions()[: len(keypoints)] @ _world_axes(source, index).T
+    angles = []
+    for (a, b), (ka, kb) in LIMB_SEGMENTS:
+        d_src = pos[:, first[b]] - pos[:, first[a]]
+        d_kp = keypoints[:, skeleton.INDEX[kb]] - keypoints[:, skeleton.INDEX[ka]]
+        cos = np.sum(d_src * d_kp, -1) / (np.linalg.norm(d_src, axis=-1) * np.linalg.norm(d_kp, axis=-1))
+        angles.append(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
+    return float(np.mean(angles))

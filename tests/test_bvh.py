@@ -183,11 +183,12 @@ def test_an_explicit_unit_overrides_detection(tmp_path):
     np.testing.assert_allclose(m.offsets[m.names.index("LeftForeArm")], [0.028, 0.0, 0.0])
 
 
-def test_a_size_between_units_asks_for_unit(tmp_path):
+def test_a_size_between_units_keeps_the_files_own_unit(tmp_path):
     path = write_bvh(tmp_path / "child.bvh", humanoid(CMU, scale=50.0))  # 1.2 m if cm, 3.0 m if inch
+    m = read_bvh(path)
 
-    with pytest.raises(BvhError, match=r"child\.bvh: cannot tell the unit.*pass unit="):
-        read_bvh(path)
+    assert (m.unit, m.scale_to_m) == (None, None)
+    np.testing.assert_allclose(m.offsets[m.names.index("LeftForeArm")], [14.0, 0.0, 0.0])
 
 
 def test_a_row_with_the_wrong_number_of_values_names_file_and_line(tmp_path):

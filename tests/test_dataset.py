@@ -21,7 +21,7 @@ def config():
             "train": SplitConfig(identities=2, first_identity_seed=0, clips_per_identity=2, clip_frames=40),
             "test": SplitConfig(identities=1, first_identity_seed=900, clips_per_identity=1, clip_frames=196),
         },
-        bvh_fraction=0.0,
+        mocap_fraction=0.0,
         shard_clips=3,
     )
 

@@ -14,7 +14,7 @@ from synth.grounding import pose_sequence
 from synth.hands import splice_hand
 from synth.identity import SyntheticIdentity
 from synth.joint_map import map_skeleton
-from synth.retarget import bvh_motion, retarget
+from synth.retarget import file_motion, retarget
 
 pytestmark = pytest.mark.slow
 FRAMES = 90
@@ -51,14 +51,14 @@ def people(anny_body):
 def test_a_retargeted_clip_keeps_the_identitys_bone_lengths(anny_body, people, tmp_path):
     path = _walking_cmu(tmp_path / "walk.bvh")
     for person in people:
-        motion = bvh_motion(anny_body, person, None, 0, path)
+        motion = file_motion(anny_body, person, None, 0, path)
         lengths = segment_lengths(torch.as_tensor(pose_sequence(anny_body, person.shape_tensor(), motion)))
         assert float(lengths.std(dim=0).max()) < 1e-3
         assert torch.allclose(lengths.mean(0), anny_body.bone_lengths(person.shape_tensor())[0].double(), atol=1e-3)
 
 
 def test_during_stance_the_lower_foot_stays_on_the_floor(anny_body, people, tmp_path):
-    motion = bvh_motion(anny_body, people[0], None, 0, _walking_cmu(tmp_path / "walk.bvh"))
+    motion = file_motion(anny_body, people[0], None, 0, _walking_cmu(tmp_path / "walk.bvh"))
     _, soles = pose_sequence(anny_body, people[0].shape_tensor(), motion, with_soles=True)
     lower = soles.min(axis=1)
     assert lower.max() < 0.02 and lower.min() > -0.01
@@ -109,7 +109,7 @@ def test_a_bandai_namco_walk_retargets_onto_an_identity(anny_body, people):
     path = shared_data_dir() / "mocap/bandai_namco_1/dataset-1_walk_normal_001.bvh.gz"
     if not path.is_file():
         pytest.skip(f"real mocap absent: {path}")
-    motion = bvh_motion(anny_body, people[0], None, 0, path)
+    motion = file_motion(anny_body, people[0], None, 0, path)
     kp, soles = pose_sequence(anny_body, people[0].shape_tensor(), motion, with_soles=True)
     assert np.linalg.norm(kp[-1, 0, :2] - kp[0, 0, :2]) > 3.0  # walked several metres
     assert soles.min(axis=1).max() < 0.02 and soles.min() > -0.01

@@ -19,7 +19,8 @@ from typing import Any
 import torch
 
 from body.cameras import StereoRig, load_rig
-from synth.dataset import WindowDataset, code_version
+from body.provenance import code_version
+from synth.dataset import WindowDataset
 from tracker import losses
 from tracker.checkpoint import command_line, load_checkpoint, save_checkpoint
 from tracker.config import DenoiserConfig, DiffusionConfig, TrainConfig
@@ -157,7 +158,7 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
           diffusion: DiffusionConfig = DiffusionConfig(), progress: bool = True, init_path: str | None = None) -> Path:
     """Train (or resume) into `out/model.pt`; returns the checkpoint path. `init_path`:
     start from that checkpoint's weights (fine-tuning; its model config must match)."""
-    from tqdm import tqdm
+    from body.progress import progress_bar
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -208,7 +209,7 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
         "diffusion_config": diffusion.to_dict(),
         "sample_steps": sample_steps,
     }
-    bar = tqdm(total=config.steps, initial=step, desc=f"train {model_config.part}", disable=not progress or rank)
+    bar = progress_bar(total=config.steps, initial=step, desc=f"train {model_config.part}", disable=not progress or rank)
     log = out / "metrics.jsonl"
     best = torch.load(out / "best.pt", weights_only=False)["val_mpjpe_mm"] if (out / "best.pt").exists() else float("inf")
     epoch = 0

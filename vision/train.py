@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from body.checkpoint_file import command_line
-from synth.dataset import code_version
+from body.provenance import code_version
 from vision import losses
 from vision.augment import augment
 from vision.checkpoint import load_checkpoint, save_checkpoint
@@ -64,7 +64,7 @@ def train(out: str | Path, net_config: HeatmapNetConfig, config: HeatmapTrainCon
           stop_at: int | None = None) -> Path:
     """Train (or resume) into `out`; returns the path of the best weights. `stop_at`:
     pause after that step with a checkpoint to resume from (time-sliced training)."""
-    from tqdm import tqdm
+    from body.progress import progress_bar
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -95,7 +95,7 @@ def train(out: str | Path, net_config: HeatmapNetConfig, config: HeatmapTrainCon
                   "data": {"train": _frames_meta(config.data), "val": _frames_meta(config.val_data)}}
     model.train()
     log = (out / "metrics.jsonl").open("a")
-    bar = tqdm(total=config.steps, initial=step, desc="train", unit="step", disable=not progress)
+    bar = progress_bar(total=config.steps, initial=step, desc="train", unit="step", disable=not progress)
     started = time.perf_counter()
     end = config.steps if stop_at is None else min(stop_at, config.steps)
     while step < end:

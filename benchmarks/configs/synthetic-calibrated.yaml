@@ -10,7 +10,7 @@ splits:
     first_clip_seed: 0
     sources:
     - procedural
-    - bvh
+    - mocap
   val:
     identities: 10
     first_identity_seed: 100000
@@ -19,7 +19,7 @@ splits:
     first_clip_seed: 0
     sources:
     - procedural
-    - bvh
+    - mocap
   test:
     identities: 20
     first_identity_seed: 200000
@@ -28,7 +28,7 @@ splits:
     first_clip_seed: 0
     sources:
     - procedural
-    - bvh
+    - mocap
   test_long:
     identities: 20
     first_identity_seed: 200000
@@ -38,8 +38,10 @@ splits:
     sources:
     - procedural
 fps: 30.0
-bvh_fraction: 0.5
-bvh_dir: mocap/bandai_namco_1
+mocap_fraction: 0.5
+motion_dirs:
+- path: mocap/bandai_namco_1
+  labels: dataset-\d+_(?P<content>[^_]+)_(?P<style>[^_]+)_\d+
 render: false
 pose_noise:
   drift_m_per_s: 0.004

@@ -12,7 +12,10 @@ A clip is a directory:
     keypoints2d.json    optional: {"format": "rewind.keypoints2d/1", "names": [56],
                          "views": ["left", "right"],
                          "frames": [[56 x [u, v, confidence]] per view] per frame}
-                        a keypoint not detected is [0, 0, 0]
+                        a keypoint not detected is [0, 0, 0]; keypoints of another
+                        estimator's layout (COCO 17, COCO-WholeBody 133, Sapiens 308,
+                        `body.layouts`) go without "names", their layout named as
+                        "layout" or detected from the count
     gt.json             optional: a keypoint sequence file with "identity"
 
 Images are optional when keypoints2d.json is present. Loading checks every file and
@@ -31,6 +34,7 @@ import numpy as np
 from body import skeleton
 from body.cameras import StereoRig, load_rig, save_rig
 from body.keypoint_file import KeypointFileError, KeypointSequence, load_keypoints, save_keypoints
+from body.layouts import LAYOUTS, LayoutError, detect_layout
 
 POSES_FORMAT = "rewind.poses/1"
 KEYPOINTS2D_FORMAT = "rewind.keypoints2d/1"
@@ -90,16 +94,25 @@ def write_clip(
     gt: KeypointSequence | None = None,
     images: dict[str, np.ndarray] | None = None,
 ) -> Path:
-    """Write a clip directory. images: view -> (T, H, W, 3) uint8 BGR, written as MP4."""
+    """Write a clip directory. images: view -> (T, H, W, 3) uint8 BGR, written as MP4.
+
+    The clip is written whole: clip files of an earlier clip in `root` that this one
+    does not have (its videos, image folders, keypoints2d.json, gt.json) are removed, so
+    that they never mix with the new ones. Other files are left alone."""
+    import shutil
+
     root = Path(root)
     root.mkdir(parents=True, exist_ok=True)
+    stale = [f"{v}.mp4" for v in VIEWS] * (images is None) + list(VIEWS) + (
+        ["keypoints2d.json"] * (keypoints2d is None) + ["gt.json"] * (gt is None))
+    for name in stale:
+        path = root / name
+        if path.is_dir():
+            shutil.rmtree(path)
+        elif path.exists():
+            path.unlink()
     save_rig(rig, root / "rig.json")
-    timestamps = np.arange(len(camera_poses)) / fps
-    frames = [
-        {"timestamp": float(t), "T_world_left": p[0].tolist(), "T_world_right": p[1].tolist()}
-        for t, p in zip(timestamps, camera_poses)
-    ]
-    _write_json(root / "poses.json", {"format": POSES_FORMAT, "fps": fps, "frames": frames})
+    write_poses(root / "poses.json", camera_poses, np.arange(len(camera_poses)) / fps, fps)
     if keypoints2d is not None:
         _write_json(
             root / "keypoints2d.json",
@@ -116,6 +129,15 @@ def write_clip(
         for view in VIEWS:
             write_video(root / f"{view}.mp4", images[view], fps)
     return root
+
+
+def write_poses(path: Path, camera_poses: np.ndarray, timestamps: np.ndarray, fps: float) -> None:
+    """poses.json: (T, 2, 4, 4) camera-to-world poses [left, right] at `timestamps` (s)."""
+    frames = [
+        {"timestamp": float(t), "T_world_left": p[0].tolist(), "T_world_right": p[1].tolist()}
+        for t, p in zip(timestamps, camera_poses)
+    ]
+    _write_json(path, {"format": POSES_FORMAT, "fps": float(fps), "frames": frames})
 
 
 def write_video(path: Path, frames: np.ndarray, fps: float) -> None:
@@ -213,25 +235,34 @@ def _pose_matrix(value: Any, where: str) -> np.ndarray:
 
 
 def _read_keypoints2d(path: Path, frames: int) -> np.ndarray:
+    """(T, 2, 56, 3) in the toolkit's layout, from the file's own layout (`body.layouts`)."""
     data = _load_json(path)
     if not isinstance(data, dict) or data.get("format") != KEYPOINTS2D_FORMAT:
         raise ClipError(f"{path}: format: expected {KEYPOINTS2D_FORMAT!r}")
-    if data.get("names") != list(skeleton.KEYPOINT_NAMES):
-        raise ClipError(f"{path}: names: expected the 56 names of the toolkit's layout, in order")
+    if "names" in data and data["names"] != list(skeleton.KEYPOINT_NAMES):
+        raise ClipError(f"{path}: names: expected the 56 names of the toolkit's layout, in order (keypoints of "
+                        f"another layout go without names, with \"layout\": one of {', '.join(LAYOUTS)})")
     if data.get("views") != list(VIEWS):
         raise ClipError(f"{path}: views: expected {list(VIEWS)}")
     try:
         kp = np.asarray(data.get("frames"), dtype=np.float64)
     except (ValueError, TypeError):
-        raise ClipError(f"{path}: frames: expected T x 2 x 56 x 3 numbers") from None
-    if kp.shape != (frames, 2, skeleton.NUM_KEYPOINTS, 3):
-        raise ClipError(f"{path}: frames: expected {frames} x 2 x 56 x 3 (one per pose), got shape {kp.shape}")
+        raise ClipError(f"{path}: frames: expected T x 2 x K x 3 numbers (K keypoints of one layout)") from None
+    if kp.ndim != 4 or kp.shape[0] != frames or kp.shape[1] != 2 or kp.shape[3] != 3:
+        raise ClipError(f"{path}: frames: expected {frames} x 2 x K x 3 (one per pose, K keypoints of one layout), "
+                        f"got shape {kp.shape}")
+    try:
+        layout = detect_layout(kp.shape[2], "rewind" if "names" in data else data.get("layout"))
+    except LayoutError as e:
+        raise ClipError(f"{path}: layout: {e}") from None
     if not np.isfinite(kp).all():
         raise ClipError(f"{path}: frames[{int(np.argwhere(~np.isfinite(kp))[0, 0])}]: not finite")
     if ((kp[..., 2] < 0) | (kp[..., 2] > 1)).any():
         raise ClipError(f"{path}: frames[{int(np.argwhere((kp[..., 2] < 0) | (kp[..., 2] > 1))[0, 0])}]: "
                         "confidence outside [0, 1]")
-    return kp
+    mapped = layout.to_rewind(kp)
+    mapped[mapped[..., 2] <= 0] = 0.0  # a keypoint not detected is [0, 0, 0]
+    return mapped
 
 
 def _frame_files(folder: Path) -> list[Path]:
