@@ -12,7 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial.transform import Rotation
+
+from synth.skeleton_geometry import interpolate_frames
 
 UNITS: dict[str, float] = {"m": 1.0, "dm": 0.1, "cm": 0.01, "mm": 0.001, "inch": 0.0254}
 # Longest run of unusable frames (NaN / inf) that is bridged by interpolation, seconds.
@@ -126,7 +127,7 @@ def resample(rotations: np.ndarray, positions: np.ndarray, good: np.ndarray, sou
     """Frames at k / fps over the clip's duration from the `good` (T,) source frames:
     slerp for rotations, linear for positions. Unusable frames are bridged from their
     neighbours; an output frame that falls on a good source frame copies it bit-exact."""
-    T, J = rotations.shape[:2]
+    T = len(rotations)
     if good.all() and fps == source_fps:
         return rotations, positions
     kept = np.flatnonzero(good)
@@ -143,11 +144,5 @@ def resample(rotations: np.ndarray, positions: np.ndarray, good: np.ndarray, sou
     over = w >= 1.0 - 1e-9  # on the last frame
     i0, w = np.where(over, i1, i0), np.where(over, 0.0, w)
 
-    r0 = Rotation.from_matrix(rotations[i0].reshape(-1, 3, 3))
-    r1 = Rotation.from_matrix(rotations[i1].reshape(-1, 3, 3))
-    step = (r0.inv() * r1).as_rotvec() * np.repeat(w, J)[:, None]
-    slerped = (r0 * Rotation.from_rotvec(step)).as_matrix().reshape(n, J, 3, 3)
-    exact = (w == 0)[:, None, None, None]
-    rot = np.where(exact, rotations[i0], slerped)
     pos = positions[i0] * (1 - w)[:, None, None] + positions[i1] * w[:, None, None]
-    return rot, pos
+    return interpolate_frames(rotations, i0, i1, w), pos

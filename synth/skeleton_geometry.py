@@ -1,5 +1,6 @@
-"""Rest-pose geometry that retargeting bodies (`synth.retarget`) and hands
-(`synth.hands`) share: orthonormal frames and the smallest rotation between directions."""
+"""Rotation geometry the motion sources share: orthonormal frames and the smallest
+rotation between directions (retargeting bodies and hands), and interpolation between
+frames (resampling captures, retiming motions)."""
 
 from __future__ import annotations
 
@@ -33,3 +34,15 @@ def smallest_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         ortho = np.cross(a, [1.0, 0, 0] if abs(a[0]) < 0.9 else [0, 1.0, 0])
         return Rotation.from_rotvec(np.pi * ortho / np.linalg.norm(ortho)).as_matrix()
     return Rotation.from_rotvec(axis / s * np.arctan2(s, c)).as_matrix()
+
+
+def interpolate_frames(rotations: np.ndarray, i0: np.ndarray, i1: np.ndarray, w: np.ndarray) -> np.ndarray:
+    """(n, J, 3, 3) rotations a fraction `w` (n,) of the way from frame `i0` to frame `i1`
+    of `rotations` (T, J, 3, 3), per joint along the shortest arc (slerp), in one batch.
+    Where w is 0 the frame `i0` is copied bit-exact."""
+    J = rotations.shape[1]
+    r0 = Rotation.from_matrix(rotations[i0].reshape(-1, 3, 3))
+    r1 = Rotation.from_matrix(rotations[i1].reshape(-1, 3, 3))
+    step = (r0.inv() * r1).as_rotvec() * np.repeat(w, J)[:, None]
+    slerped = (r0 * Rotation.from_rotvec(step)).as_matrix().reshape(len(w), J, 3, 3)
+    return np.where((w == 0)[:, None, None, None], rotations[i0], slerped)

@@ -10,9 +10,10 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
-from scipy.spatial.transform import Rotation, Slerp
+from scipy.spatial.transform import Rotation
 
 from synth.motion import Motion
+from synth.skeleton_geometry import interpolate_frames
 
 ARM_BONES = tuple(f"{b}.{s}" for b in ("upperarm01", "lowerarm01", "wrist") for s in "LR")
 LEG_BONES = tuple(f"{b}.{s}" for b in ("upperleg01", "lowerleg01", "foot") for s in "LR")
@@ -92,11 +93,14 @@ def retime(motion: Motion, tempo: float) -> Motion:
     """Play `motion` `tempo` times as fast, keeping its frame rate (slerp per bone)."""
     if tempo == 1.0:
         return motion
-    frames, joints = motion.rotations.shape[:2]
+    frames = len(motion)
     source_t = np.arange(frames)
     target_t = np.arange(0.0, frames - 1 + 1e-9, tempo)
-    flat = motion.rotations.transpose(1, 0, 2, 3)  # (J, T, 3, 3)
-    rotations = np.stack([Slerp(source_t, Rotation.from_matrix(r))(target_t).as_matrix() for r in flat], axis=1)
+    i0 = np.minimum(np.floor(target_t + 1e-9).astype(int), frames - 1)
+    i1 = np.minimum(i0 + 1, frames - 1)
+    w = np.where(i1 > i0, target_t - i0, 0.0)
+    w[np.abs(w) < 1e-9] = 0.0
+    rotations = interpolate_frames(motion.rotations, i0, i1, w)
     translation = np.stack([np.interp(target_t, source_t, motion.translation[:, k]) for k in range(3)], axis=1)
     return Motion(rotations, translation, motion.fps)
 

@@ -170,3 +170,176 @@ def manipnet_hand(scale: float = 1.0) -> list[Joint]:
             [(0.09, 0.0, z), (0.045, 0.0, 0.0), (0.025, 0.0, 0.0)],
         )
     return joints
+
+
+# -- CMU: one skeleton as ASF bones, written as ASF/AMC and in CMU's BVH dialects ------
+
+CMU_UNIT_M = 0.0254 / 0.45  # CMU's length unit: 1/0.45 inch
+ZYX = ("Zrotation", "Yrotation", "Xrotation")
+
+
+@dataclass(frozen=True)
+class AsfBone:
+    name: str
+    parent: str  # "root" for the bones at the root
+    vector: tuple[float, float, float]  # direction * length, metres, Y up, +X left, facing +Z
+    axis: tuple[float, float, float]  # ASF `axis`, degrees, XYZ
+    dof: tuple[str, ...]
+
+
+def cmu_bones(thorax_m: float = 0.11) -> list[AsfBone]:
+    """A CMU-like skeleton; `thorax_m=0` puts the neck and both clavicles at the thorax's
+    start, as CMU's MotionBuilder-style BVH conversion does (`Neck` at `Spine1`)."""
+    rxyz = ("rx", "ry", "rz")
+    sides = (("l", 1.0), ("r", -1.0))
+    legs = [
+        bone
+        for s, x in sides
+        for bone in (
+            AsfBone(f"{s}hipjoint", "root", (0.09 * x, -0.09, 0.04), (0, 0, 0), ()),
+            AsfBone(f"{s}femur", f"{s}hipjoint", (0.14 * x, -0.39, 0.0), (0, 0, 20 * x), rxyz),
+            AsfBone(f"{s}tibia", f"{s}femur", (0.14 * x, -0.40, 0.0), (0, 0, 20 * x), ("rx",)),
+            AsfBone(f"{s}foot", f"{s}tibia", (0.01 * x, -0.03, 0.11), (-90, 0, 20 * x), ("rx", "rz")),
+            AsfBone(f"{s}toes", f"{s}foot", (0.0, 0.0, 0.05), (-90, 0, 20 * x), ("rx",)),
+        )
+    ]
+    spine = [
+        AsfBone("lowerback", "root", (0.0, 0.11, -0.01), (0, 0, 0), rxyz),
+        AsfBone("upperback", "lowerback", (0.0, 0.11, 0.0), (0, 0, 0), rxyz),
+        AsfBone("thorax", "upperback", (0.0, thorax_m, 0.0), (0, 0, 0), rxyz),
+        AsfBone("lowerneck", "thorax", (0.0, 0.09, 0.01), (0, 0, 0), rxyz),
+        AsfBone("upperneck", "lowerneck", (0.0, 0.08, 0.0), (0, 0, 0), rxyz),
+        AsfBone("head", "upperneck", (0.0, 0.09, 0.0), (0, 0, 0), rxyz),
+    ]
+    arms = [
+        bone
+        for s, x in sides
+        for bone in (
+            AsfBone(f"{s}clavicle", "thorax", (0.15 * x, 0.04, 0.0), (0, 0, 0), ("ry", "rz")),
+            AsfBone(f"{s}humerus", f"{s}clavicle", (0.28 * x, 0.0, 0.0), (180, -30 * x, -90 * x), rxyz),
+            AsfBone(f"{s}radius", f"{s}humerus", (0.25 * x, 0.0, 0.0), (180, -30 * x, -90 * x), ("rx",)),
+            AsfBone(f"{s}wrist", f"{s}radius", (0.05 * x, 0.0, 0.0), (0, 90 * x, 90 * x), ("ry",)),
+            AsfBone(f"{s}hand", f"{s}wrist", (0.07 * x, 0.0, 0.0), (0, 90 * x, 90 * x), ("rx", "rz")),
+            AsfBone(f"{s}fingers", f"{s}hand", (0.04 * x, 0.0, 0.0), (0, 90 * x, 90 * x), ("rx",)),
+            AsfBone(f"{s}thumb", f"{s}wrist", (0.02 * x, 0.0, 0.02), (-90, 45 * x, 0), ("rx", "rz")),
+        )
+    ]
+    return legs + spine + arms
+
+
+CMU_BONES = cmu_bones()
+# ASF bone -> joint name, per BVH dialect (each bone is the joint at its start)
+CMU_DIALECTS = {
+    "motionbuilder": {"root": "Hips", "lhipjoint": "LHipJoint", "lfemur": "LeftUpLeg", "ltibia": "LeftLeg",
+                      "lfoot": "LeftFoot", "ltoes": "LeftToeBase", "lowerback": "LowerBack", "upperback": "Spine",
+                      "thorax": "Spine1", "lowerneck": "Neck", "upperneck": "Neck1", "head": "Head",
+                      "lclavicle": "LeftShoulder", "lhumerus": "LeftArm", "lradius": "LeftForeArm",
+                      "lwrist": "LeftHand", "lhand": "LeftFingerBase", "lfingers": "LeftHandIndex1",
+                      "lthumb": "LThumb"},
+    "original": {"root": "Hips", "lhipjoint": "LHipJoint", "lfemur": "LeftHip", "ltibia": "LeftKnee",
+                 "lfoot": "LeftAnkle", "ltoes": "LeftToe", "lowerback": "lowerback", "upperback": "Chest",
+                 "thorax": "Chest2", "lowerneck": "lowerneck", "upperneck": "Neck", "head": "Head",
+                 "lclavicle": "LeftCollar", "lhumerus": "LeftShoulder", "lradius": "LeftElbow",
+                 "lwrist": "LeftWrist", "lhand": "lhand", "lfingers": "LFingers", "lthumb": "LThumb"},
+}
+# the same skeleton written by another converter: `LeftFingerBase, LFingers, LThumb`
+CMU_DIALECTS["motionbuilder_lfingers"] = CMU_DIALECTS["motionbuilder"] | {"lfingers": "LFingers"}
+
+
+def cmu_joint_name(dialect: str, bone: str) -> str:
+    names = CMU_DIALECTS[dialect]
+    if bone in names:
+        return names[bone]
+    left = names["l" + bone[1:]]  # the right side mirrors the left: Left* / L* / l*
+    if left.startswith("Left"):
+        return "Right" + left[4:]
+    return ("R" if left[0] == "L" else "r") + left[1:]
+
+
+def cmu_walk(frames: int, fps: float) -> dict[str, np.ndarray]:
+    """ASF bone -> (T, n_dof) values in degrees (root: tx ty tz in CMU units, rx ry rz):
+    strides with swinging legs and arms, a little turn and lean; frame 0 is the rest pose
+    with the root at its standing height."""
+    t = np.arange(frames) / fps
+    s = np.sin(2 * np.pi * t)
+    zero = np.zeros(frames)
+    hip_height = 0.93 / CMU_UNIT_M
+    values = {"root": np.stack([0.5 * s, hip_height + zero, 20 * t, 4 * s, 10 * t, zero], axis=1)}
+    values["lowerback"] = np.stack([6 * s, zero, zero], axis=1)
+    for side, sign in (("l", 1.0), ("r", -1.0)):
+        values[f"{side}femur"] = np.stack([-30 * sign * s, zero, zero], axis=1)
+        values[f"{side}tibia"] = (40 * np.clip(sign * s, 0, None))[:, None]
+        values[f"{side}humerus"] = np.stack([25 * sign * s, zero, -50 * sign * np.abs(s)], axis=1)
+        values[f"{side}radius"] = (30 * np.abs(s))[:, None]
+    return values
+
+
+def asf_text(bones: list[AsfBone] = CMU_BONES) -> str:
+    lines = [":version 1.10", ":name VICON", ":units", "  mass 1.0", "  length 0.45", "  angle deg",
+             ":root", "   order TX TY TZ RX RY RZ", "   axis XYZ", "   position 0 0 0", "   orientation 0 0 0",
+             ":bonedata"]
+    for k, b in enumerate(bones, 1):
+        v = np.asarray(b.vector) / CMU_UNIT_M
+        length = float(np.linalg.norm(v))
+        lines += ["  begin", f"     id {k}", f"     name {b.name}",
+                  f"     direction {' '.join(repr(float(x)) for x in v / length)}", f"     length {length!r}",
+                  f"     axis {' '.join(repr(float(a)) for a in b.axis)} XYZ"]
+        if b.dof:
+            lines += [f"    dof {' '.join(b.dof)}", "    limits " + "\n           ".join("(-180.0 180.0)" for _ in b.dof)]
+        lines.append("  end")
+    children: dict[str, list[str]] = {}
+    for b in bones:
+        children.setdefault(b.parent, []).append(b.name)
+    lines += [":hierarchy", "  begin"] + [f"    {p} {' '.join(cs)}" for p, cs in children.items()] + ["  end"]
+    return "\n".join(lines) + "\n"
+
+
+def amc_text(values: dict[str, np.ndarray], bones: list[AsfBone] = CMU_BONES) -> str:
+    frames = len(values["root"])
+    order = ["root"] + [b.name for b in bones if b.dof]
+    dof = {b.name: len(b.dof) for b in bones} | {"root": 6}
+    lines = ["#!OML:ASF test.asf", ":FULLY-SPECIFIED", ":DEGREES"]
+    for t in range(frames):
+        lines.append(str(t + 1))
+        for name in order:
+            row = values.get(name, np.zeros((frames, dof[name])))[t]
+            lines.append(f"{name} {' '.join(repr(float(v)) for v in row)}")
+    return "\n".join(lines) + "\n"
+
+
+def _euler_xyz(degrees: np.ndarray, axes: str) -> np.ndarray:
+    """(T, 3, 3) rotations of the ASF convention: the listed axes applied in order."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_euler(axes.lower(), degrees, degrees=True).as_matrix()  # lower case: extrinsic
+
+
+def cmu_bvh_text(dialect: str, values: dict[str, np.ndarray], fps: float, bones: list[AsfBone] = CMU_BONES) -> str:
+    """The ASF/AMC motion as CMU's converters write BVH: the joint at each bone's start,
+    offsets in CMU units, `Zrotation Yrotation Xrotation` on every joint, an End Site
+    with zero offset where a converter leaves it so."""
+    from scipy.spatial.transform import Rotation
+
+    frames = len(values["root"])
+    joints = [Joint(cmu_joint_name(dialect, "root"), None, (0.0, 0.0, 0.0), ROOT_CHANNELS[:3] + ZYX)]
+    by_name = {b.name: b for b in bones}
+    has_child = {b.parent for b in bones}
+    motion = {}
+    root = values["root"]
+    local = Rotation.from_euler("xyz", root[:, 3:], degrees=True).as_matrix()
+    motion[joints[0].name] = np.concatenate(
+        [root[:, :3], Rotation.from_matrix(local).as_euler("ZYX", degrees=True)], axis=1)
+    for b in bones:
+        parent = by_name.get(b.parent)
+        offset = tuple(np.asarray(parent.vector) / CMU_UNIT_M) if parent else (0.0, 0.0, 0.0)
+        tip = None if b.name in has_child else (tuple(np.asarray(b.vector) / CMU_UNIT_M) if b.name != "lthumb"
+                                                 and b.name != "rthumb" else (0.0, 0.0, 0.0))
+        name = cmu_joint_name(dialect, b.name)
+        joints.append(Joint(name, cmu_joint_name(dialect, b.parent), offset, ZYX, tip))
+        C = _euler_xyz(np.asarray(b.axis, dtype=float)[None], "XYZ")[0]
+        dof_values = values.get(b.name, np.zeros((frames, len(b.dof))))
+        M = np.broadcast_to(np.eye(3), (frames, 3, 3))
+        for k, d in enumerate(b.dof):
+            M = _euler_xyz(dof_values[:, k : k + 1], d[1]) @ M
+        motion[name] = Rotation.from_matrix(C @ M @ C.T).as_euler("ZYX", degrees=True)
+    return bvh_text(joints, motion=motion, frame_time=1.0 / fps)

@@ -108,3 +108,14 @@ def test_keypoints_are_differentiable_in_shape_and_pose(anny_body):
 def test_output_is_float32(anny_body):
     out = anny_body(anny_body.default_shape())
     assert out.keypoints.dtype == torch.float32 and out.vertices.dtype == torch.float32
+
+
+@pytest.mark.parametrize("n_shapes", [1, 6])
+def test_the_kinematics_match_annys_own(anny_body, shapes, poses, n_shapes):
+    rest = anny_body._rest_bones(anny_body._shape_coeffs(shapes[:n_shapes]))
+    delta = torch.zeros(len(poses), anny_body.num_joints, 4, 4)
+    delta[..., :3, :3], delta[..., 3, 3] = poses, 1.0
+    theirs = anny_body.anny.get_bone_transforms(delta, rest.expand(len(poses), -1, -1, -1))
+    ours = anny_body._kinematics(rest, poses)
+    for a, b in zip(ours, theirs):
+        torch.testing.assert_close(a, b, atol=1e-5, rtol=0)

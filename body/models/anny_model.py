@@ -16,6 +16,7 @@ of vertices it needs (tips, soles and crown) instead of the whole mesh.
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass
 from pathlib import Path
 
 import roma
@@ -95,6 +96,16 @@ def build_anny(cache_dir: Path | None = None):
     return model
 
 
+@dataclass(frozen=True)
+class _ShapeState:
+    coeffs: torch.Tensor  # (S, K) blendshape coefficients
+    rest_bones: torch.Tensor  # (S, J, 4, 4)
+    rest_landmarks: torch.Tensor  # (S, L, 3) rest vertices of the landmarks
+    reference_heads: torch.Tensor  # (S, J, 3) bone heads in the identity pose, root at the origin
+    floor: torch.Tensor  # (S,) the lift that puts the identity pose's soles on z = 0
+    height: torch.Tensor  # (S,) standing height
+
+
 class AnnyBody(BodyModel):
     name = "anny"
     shape_names = SHAPE_NAMES
@@ -107,6 +118,7 @@ class AnnyBody(BodyModel):
             p.requires_grad_(False)
         self.joint_names = tuple(self.anny.bone_labels)
         self._subsets: dict = {}
+        self._shape_states: dict = {}
         self._no_local_changes = torch.zeros(1, 0)
         self.register_buffer("_faces", self.anny.get_triangular_faces().long(), persistent=False)
 
@@ -174,23 +186,15 @@ class AnnyBody(BodyModel):
         """See `BodyModel.forward`; `with_soles` adds each foot's lowest sole height,
         `with_height` the standing height of each shape (as `standing_height`, without a
         second kinematic pass)."""
-        coeffs = self._shape_coeffs(shape)
-        rest_bones = self._rest_bones(coeffs)
-        rest_landmarks = self._rest_vertices(coeffs, self._landmarks)
-        n_shapes = rest_bones.shape[0]
-        pose = self.identity_pose(n_shapes) if pose is None else pose
-        batch = max(n_shapes, pose.shape[0])
-        # One kinematic pass for the identity pose (which sets the floor) and the asked
-        # pose together; the root stays at the origin and everything is shifted after,
-        # since a root translation moves the whole body rigidly.
-        transforms, bone_poses = self._kinematics(
-            torch.cat([rest_bones, rest_bones.expand(batch, -1, -1, -1)]),
-            torch.cat([self.identity_pose(n_shapes), pose.expand(batch, -1, -1, -1)]),
-        )
-        reference, transforms, bone_poses = transforms[:n_shapes], transforms[n_shapes:], bone_poses[n_shapes:]
-        soles = self._skin(rest_landmarks[:, self._soles], reference, self._landmarks[self._soles])
+        state = self._shape_state(shape)
+        coeffs, rest_bones, rest_landmarks = state.coeffs, state.rest_bones, state.rest_landmarks
+        pose = self.identity_pose(len(coeffs)) if pose is None else pose
+        batch = max(len(coeffs), pose.shape[0])
+        # The root stays at the origin and everything is shifted after, since a root
+        # translation moves the whole body rigidly; the shape's floor offset is cached.
+        transforms, bone_poses = self._kinematics(rest_bones, pose)
         offset = torch.zeros(batch, 3, dtype=coeffs.dtype, device=coeffs.device)
-        offset[:, 2] = -soles[..., 2].amin(dim=1)
+        offset[:, 2] = state.floor
         if translation is not None:
             offset = offset + translation
         if with_vertices and vertex_ids is not None:
@@ -216,10 +220,7 @@ class AnnyBody(BodyModel):
             sole_heights = torch.stack(
                 [torch.where(self._left_sole, z, inf).amin(1), torch.where(self._left_sole, inf, z).amin(1)], dim=1
             )
-        height = None
-        if with_height:
-            crown = self._skin(rest_landmarks[:, self._crown], reference, self._landmarks[self._crown])
-            height = crown[..., 2].amax(dim=1) - soles[..., 2].amin(dim=1)
+        height = state.height.clone() if with_height else None
         return BodyOutput(keypoints=keypoints, vertices=vertices, head_pose=head, sole_heights=sole_heights,
                           standing_height=height)
 
@@ -228,17 +229,36 @@ class AnnyBody(BodyModel):
 
     def reference_bone_heads(self, shape: torch.Tensor) -> torch.Tensor:
         """(B, 6) -> (B, J, 3) every bone's head in the identity pose, root at the origin."""
-        _, bone_poses = self._kinematics(self._rest_bones(self._shape_coeffs(shape)), self.identity_pose())
-        return bone_poses[..., :3, 3]
+        return self._shape_state(shape).reference_heads.clone()
 
     def standing_height(self, shape: torch.Tensor) -> torch.Tensor:
-        # Crown and soles bound the mesh, so their skinned vertices give its full extent.
-        coeffs = self._shape_coeffs(shape)
-        transforms, _ = self._kinematics(self._rest_bones(coeffs), self.identity_pose())
-        z = self._skin(self._rest_vertices(coeffs, self._landmarks), transforms, self._landmarks)[..., 2]
-        return z[:, self._crown].amax(dim=1) - z[:, self._soles].amin(dim=1)
+        return self._shape_state(shape).height.clone()
 
     # -- internals -----------------------------------------------------------------
+
+    def _shape_state(self, shape: torch.Tensor) -> _ShapeState:
+        """What a shape fixes before any pose, cached for the last few shapes that carry
+        no gradient: a motion of one identity is posed chunk by chunk, and the fits that
+        optimise a shape pass one that needs its gradient (never cached)."""
+        if shape.requires_grad:
+            return self._compute_shape_state(shape)
+        key = (shape.dtype, shape.device, tuple(shape.shape), shape.detach().cpu().numpy().tobytes())
+        if key not in self._shape_states:
+            if len(self._shape_states) >= _MAX_SUBSETS:
+                self._shape_states.pop(next(iter(self._shape_states)))
+            self._shape_states[key] = self._compute_shape_state(shape)
+        return self._shape_states[key]
+
+    def _compute_shape_state(self, shape: torch.Tensor) -> _ShapeState:
+        coeffs = self._shape_coeffs(shape)
+        rest_bones = self._rest_bones(coeffs)
+        rest_landmarks = self._rest_vertices(coeffs, self._landmarks)
+        reference, bone_poses = self._kinematics(rest_bones, self.identity_pose())
+        # crown and soles bound the mesh, so their skinned vertices give its full extent
+        z = self._skin(rest_landmarks, reference, self._landmarks)[..., 2]
+        floor = z[:, self._soles].amin(dim=1)
+        return _ShapeState(coeffs, rest_bones, rest_landmarks, bone_poses[..., :3, 3], -floor,
+                           z[:, self._crown].amax(dim=1) - floor)
 
     def _shape_coeffs(self, shape: torch.Tensor) -> torch.Tensor:
         """(B, 6) phenotypes -> (B, K) Anny blendshape coefficients."""
@@ -261,41 +281,64 @@ class AnnyBody(BodyModel):
         return roma.Rigid(rotations, heads).to_homogeneous()
 
     def _subset(self, ids: torch.Tensor | None):
-        """Template, blendshapes and skinning weights of the vertices `ids` (all when
-        None). Gathering from the (K, V, 3) blendshapes is slower than the rest of a
-        forward pass, so the few subsets in use (landmarks, fitting points) are kept."""
+        """Template, blendshapes, skinning weights and the bones they use, of the
+        vertices `ids` (all when None). Gathering from the (K, V, 3) blendshapes is
+        slower than the rest of a forward pass, so the few subsets in use (landmarks,
+        fitting points) are kept; their weights keep only the bones that move them."""
         a = self.anny
         if ids is None:
-            return a.template_vertices, a.blendshapes, a.dense_vertex_bone_weights
+            return a.template_vertices, a.blendshapes, a.dense_vertex_bone_weights, slice(None)
         key = (ids.device, ids.cpu().numpy().tobytes())
         if key not in self._subsets:
             if len(self._subsets) >= _MAX_SUBSETS:
                 self._subsets.pop(next(iter(self._subsets)))
+            weights = a.dense_vertex_bone_weights[ids]
+            bones = torch.nonzero(weights.sum(0) > 0).squeeze(1)
             self._subsets[key] = (a.template_vertices[ids], a.blendshapes[:, ids].contiguous(),
-                                  a.dense_vertex_bone_weights[ids])
+                                  weights[:, bones].contiguous(), bones)
         return self._subsets[key]
 
     def _rest_vertices(self, coeffs: torch.Tensor, ids: torch.Tensor | None = None) -> torch.Tensor:
         """(B, K) -> (B, V, 3) rest-shape vertices, all of them or `ids`."""
-        template, blend, _ = self._subset(ids)
+        template, blend, _, _ = self._subset(ids)
         return template[None] + torch.einsum("ba,avd->bvd", coeffs, blend)
 
     def _kinematics(self, rest_bones: torch.Tensor, pose: torch.Tensor):
         """(B, J, 4, 4), (B, J, 3, 3) -> skinning transforms and posed bone poses, both
-        (B, J, 4, 4), with the root head at the origin."""
+        (B, J, 4, 4), with the root head at the origin; a batch of 1 broadcasts.
+
+        Anny's forward kinematics in its 'local-ref' parameterisation (see
+        `anny.utils.kinematics.forward_kinematic`) with rotations and translations
+        chained apart by `torch.matmul`: the same numbers, several times faster on a CPU
+        than its broadcast sums (a test holds the two to each other)."""
         if pose.ndim != 4 or pose.shape[1:] != (len(self.joint_names), 3, 3):
             raise ValueError(f"Anny pose must be (B, {len(self.joint_names)}, 3, 3), got {tuple(pose.shape)}")
-        batch = max(pose.shape[0], rest_bones.shape[0])
-        delta = torch.zeros(batch, pose.shape[1], 4, 4, dtype=pose.dtype, device=pose.device)
-        delta[..., :3, :3] = pose
-        delta[..., 3, 3] = 1.0
-        return self.anny.get_bone_transforms(delta, rest_bones.expand(batch, -1, -1, -1))
+        levels, (local, order, inverse, parent) = self.anny.kinematic_chain_levels, self.anny.kinematic_chain_indices
+        R, h = rest_bones[..., :3, :3], rest_bones[..., :3, 3]
+        U = self.anny.reference_bone_orientations.to(R.dtype)
+        # each head's offset from its parent's, carried into the parent's reference orientation
+        A = torch.cat([torch.eye(3, dtype=R.dtype).expand_as(R[:, :1]), U[1:] @ R[:, 1:].transpose(-1, -2)], 1)
+        q = (A[:, parent] @ (h - h[:, parent])[..., None])[..., 0]
+        U_pt = U[parent].transpose(-1, -2)
+        K_rot = (U_pt @ pose @ U)[:, order]  # W_c = W_p K_c, K_c = [U_p^T D_c U_c | U_p^T q_c]
+        K_t = (U_pt @ q[..., None])[:, order]
+        W_rot = [(U[0].T @ pose[:, 0] @ U[0])[:, None]]
+        W_t = [R.new_zeros(max(R.shape[0], pose.shape[0]), 1, 3)]
+        for first, last in levels[1:]:
+            parent_rot = W_rot[-1][:, local[first:last]]
+            W_t.append(W_t[-1][:, local[first:last]] + (parent_rot @ K_t[:, first:last])[..., 0])
+            W_rot.append(parent_rot @ K_rot[:, first:last])
+        W_rot, W_t = torch.cat(W_rot, 1)[:, inverse], torch.cat(W_t, 1)[:, inverse]
+        T_rot = W_rot @ R.transpose(-1, -2)  # skinning: T_c = W_c P_c^-1
+        T_t = W_t - (T_rot @ h[..., None])[..., 0]
+        return roma.Rigid(T_rot, T_t).to_homogeneous(), roma.Rigid(W_rot, W_t).to_homogeneous()
 
     def _skin(self, rest_vertices: torch.Tensor, transforms: torch.Tensor, ids: torch.Tensor | None = None):
         """Linear blend skinning of (B, V, 3) rest vertices (all of them, or `ids`)."""
-        blend = torch.einsum("nj,bjik->bnik", self._subset(ids)[2], transforms[..., :3, :])
-        v = rest_vertices.expand(transforms.shape[0], -1, -1)
-        return (blend[..., :3] * v[..., None, :]).sum(-1) + blend[..., 3]
+        _, _, weights, bones = self._subset(ids)
+        used = transforms[:, bones, :3, :]
+        blend = torch.matmul(weights, used.reshape(*used.shape[:2], 12)).view(used.shape[0], -1, 3, 4)
+        return (blend[..., :3] @ rest_vertices[..., None])[..., 0] + blend[..., 3]
 
     def _tip_vertex(self, name: str, bones: dict[str, int], heads: torch.Tensor, vertices: torch.Tensor) -> int:
         """The vertex of a distal phalanx that lies furthest along the finger."""
