@@ -5,6 +5,8 @@ frames (resampling captures, retiming motions)."""
 from __future__ import annotations
 
 import numpy as np
+import roma
+import torch
 from scipy.spatial.transform import Rotation
 
 
@@ -40,9 +42,8 @@ def interpolate_frames(rotations: np.ndarray, i0: np.ndarray, i1: np.ndarray, w:
     """(n, J, 3, 3) rotations a fraction `w` (n,) of the way from frame `i0` to frame `i1`
     of `rotations` (T, J, 3, 3), per joint along the shortest arc (slerp), in one batch.
     Where w is 0 the frame `i0` is copied bit-exact."""
-    J = rotations.shape[1]
-    r0 = Rotation.from_matrix(rotations[i0].reshape(-1, 3, 3))
-    r1 = Rotation.from_matrix(rotations[i1].reshape(-1, 3, 3))
-    step = (r0.inv() * r1).as_rotvec() * np.repeat(w, J)[:, None]
-    slerped = (r0 * Rotation.from_rotvec(step)).as_matrix().reshape(len(w), J, 3, 3)
+    r0 = torch.as_tensor(rotations[i0])
+    relative = r0.transpose(-1, -2) @ torch.as_tensor(rotations[i1])
+    step = roma.rotmat_to_rotvec(relative) * torch.as_tensor(w, dtype=r0.dtype)[:, None, None]
+    slerped = (r0 @ roma.rotvec_to_rotmat(step)).numpy()
     return np.where((w == 0)[:, None, None, None], rotations[i0], slerped)

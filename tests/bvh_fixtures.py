@@ -187,9 +187,10 @@ class AsfBone:
     dof: tuple[str, ...]
 
 
-def cmu_bones(thorax_m: float = 0.11) -> list[AsfBone]:
+def cmu_bones(thorax_m: float = 0.11, arms_down_deg: float = 0.0) -> list[AsfBone]:
     """A CMU-like skeleton; `thorax_m=0` puts the neck and both clavicles at the thorax's
-    start, as CMU's MotionBuilder-style BVH conversion does (`Neck` at `Spine1`)."""
+    start, as CMU's MotionBuilder-style BVH conversion does (`Neck` at `Spine1`);
+    `arms_down_deg` lowers the arms of the rest pose from a T-pose to an A-pose."""
     rxyz = ("rx", "ry", "rz")
     sides = (("l", 1.0), ("r", -1.0))
     legs = [
@@ -224,6 +225,13 @@ def cmu_bones(thorax_m: float = 0.11) -> list[AsfBone]:
             AsfBone(f"{s}thumb", f"{s}wrist", (0.02 * x, 0.0, 0.02), (-90, 45 * x, 0), ("rx", "rz")),
         )
     ]
+    a = np.radians(arms_down_deg)
+    for k, b in enumerate(arms):
+        if not b.name.endswith("clavicle"):
+            x, y, z = b.vector
+            side = 1.0 if b.name[0] == "l" else -1.0
+            arms[k] = AsfBone(b.name, b.parent, (x * np.cos(a) + side * y * np.sin(a),
+                                                 y * np.cos(a) - side * x * np.sin(a), z), b.axis, b.dof)
     return legs + spine + arms
 
 

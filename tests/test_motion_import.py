@@ -38,10 +38,10 @@ def _asf_amc(folder, frames=FRAMES, fps=FPS):
     return folder / "07_01.amc", folder / "07.asf"
 
 
-def _dialect(folder, dialect):
+def _dialect(folder, dialect, arms_down_deg=0.0):
     thorax = 0.0 if dialect.startswith("motionbuilder") else 0.11  # MotionBuilder-style: Neck at Spine1
     path = folder / f"{dialect}.bvh"
-    path.write_text(cmu_bvh_text(dialect, cmu_walk(FRAMES, FPS), FPS, cmu_bones(thorax)))
+    path.write_text(cmu_bvh_text(dialect, cmu_walk(FRAMES, FPS), FPS, cmu_bones(thorax, arms_down_deg)))
     return path
 
 
@@ -65,11 +65,16 @@ def test_a_cmu_bvh_dialect_maps_every_limb(tmp_path, dialect):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("dialect", sorted(CMU_DIALECTS) + ["asf_amc"])
+@pytest.mark.parametrize("dialect", sorted(CMU_DIALECTS) + ["asf_amc", "original_a_pose_rest"])
 def test_a_retarget_as_captured_is_plausible(anny_body, person, tmp_path, dialect):
     """Standing height within 2 % of the identity's, feet on the floor, and the limbs
     pointing where the source's point (mean over the 8 limb segments within 10 degrees)."""
-    path, asf = _asf_amc(tmp_path) if dialect == "asf_amc" else (_dialect(tmp_path, dialect), None)
+    if dialect == "asf_amc":
+        path, asf = _asf_amc(tmp_path)
+    elif dialect == "original_a_pose_rest":  # a rest pose that is not a T-pose
+        path, asf = _dialect(tmp_path, "original", arms_down_deg=40.0), None
+    else:
+        path, asf = _dialect(tmp_path, dialect), None
     motion = file_motion(anny_body, person, None, 0, path, asf, style=False)
     keypoints, soles = pose_sequence(anny_body, person.shape_tensor(), motion, with_soles=True)
     source = read_motion(path, asf)
