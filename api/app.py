@@ -9,31 +9,39 @@
     WS     /track/stream           live: per-frame 2D keypoints + camera poses -> keypoints
 
 Heavy requests pass a bounded queue (503 with Retry-After when full). Every error is a
-JSON body {"detail": "..."} saying what is wrong. Tracking answers in the response: the
-student runs far faster than real time on a CPU, and clips are capped at
-`Settings.max_clip_frames` (413 beyond), so no job queue is needed.
+JSON body {"detail": "..."} saying what is wrong: a 4xx for what was sent, a 5xx only
+for a fault of the server, logged with the request id its message shows. Tracking
+answers in the response: the student runs far faster than real time on a CPU, and clips
+are capped at `Settings.max_clip_frames` (413 beyond), so no job queue is needed.
+
+The event loop only receives bodies and answers; everything that reads what was sent
+(photos, sidecars, zips, JSON, clips) runs in a worker thread under the queue, and a
+clip is parsed and unpacked in a worker process (`api.clipload`), so `/health` answers
+whatever the other requests are.
 """
 
 from __future__ import annotations
 
-import io
-import json
 import logging
-import tempfile
 import time
-import zipfile
+import uuid
+from contextlib import asynccontextmanager
 from functools import lru_cache
-from pathlib import Path
 from typing import Annotated, Literal
 
 from fastapi import Depends, FastAPI, File, Form, Header, HTTPException, Request, UploadFile, WebSocket
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel, Field
 
+from api.clipload import ClipLimits, ClipLoader, Refused
 from api.gate import QueueFull, WorkGate
+from api.guard import KeyGuard
+from api.keys import ApiKey
 from api.settings import Settings
-from api.uploads import read_image, read_json, read_media, read_npy, safe_stem
-from enroll.store import ProfileNotFound, ProfileStore, StoreError
+from api.uploads import as_client_names, media_suffix, save, stage_photos
+from api.watch import ProfileWatch
+from api.workspace import Workspace
+from enroll.store import ProfileNotFound, ProfileStore, StoreError, valid_id
 from tracker.config import PRIORS
 from tracker.pipeline import INPUTS, MODELS
 
@@ -128,38 +136,64 @@ class _BodyLimit:
 def create_app(settings: Settings | None = None) -> FastAPI:
     import torch
 
-    from synth.dataset import code_version
+    from body.provenance import code_version
 
     settings = settings or Settings.from_env()
     store = ProfileStore(settings.store)
-    gate = WorkGate(settings.queue_size, settings.workers)
+    workspace = Workspace(settings.work_dir or settings.store / ".requests")
+    gate = WorkGate(settings.queue_size, settings.workers, settings.stream_workers)
+    watch = ProfileWatch()
+    limits = ClipLimits(settings.max_json_bytes, settings.max_unpacked_bytes, settings.max_clip_frames)
+    loader = ClipLoader(settings.workers)
     # one thread per request: tracking is many small operations, and requests run side by side
     torch.set_num_threads(1)
-    app = FastAPI(title="REWIND", version="0.1.0",
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):  # start-up work here, so that building the app (for its schema) has none
+        workspace.sweep()  # photos a crashed server left behind
+        loader.start()
+        try:
+            yield
+        finally:
+            loader.close()
+
+    app = FastAPI(title="REWIND", version="0.1.0", lifespan=lifespan,
                   description="Egocentric whole-body tracking with identity enrolment.")
     app.add_middleware(_BodyLimit, limit=settings.max_upload_bytes)
+    docs = {app.docs_url, app.redoc_url, app.openapi_url, app.swagger_ui_oauth2_redirect_url}
+    # added last, so it runs first: a request without a key is answered before its body is read
+    app.add_middleware(KeyGuard, keys=settings.api_keys,
+                       open_paths=frozenset({"/health"} | (docs if settings.open_docs else set())))
 
     @app.exception_handler(QueueFull)
     async def _busy(request: Request, exc: QueueFull):
         return JSONResponse({"detail": "the server is busy: its work queue is full; retry later"}, 503,
                             headers={"Retry-After": str(settings.retry_after_s)})
 
-    def owner(x_api_key: Annotated[str | None, Header(description="API key, when the server has keys")] = None):
-        if not settings.api_keys:
-            return None
-        if x_api_key is None or x_api_key not in settings.api_keys:
-            raise HTTPException(401, "missing or unknown API key (send it as the X-API-Key header)",
-                                headers={"WWW-Authenticate": "APIKey"})
-        return settings.api_keys[x_api_key]
+    @app.exception_handler(Exception)
+    async def _fault(request: Request, exc: Exception):
+        request_id = uuid.uuid4().hex[:12]
+        log.error("request id %s: %s %s failed", request_id, request.method, request.url.path,
+                  exc_info=(type(exc), exc, exc.__traceback__))
+        return JSONResponse({"detail": f"internal error (request id {request_id})"}, 500)
 
-    def own_profile(profile_id: str, who: str | None):
+    def owner(request: Request,
+              x_api_key: Annotated[str | None, Header(description="API key, when the server has keys")] = None):
+        return getattr(request.state, "api_key", None)  # checked by KeyGuard before the body was read
+
+    def own_profile(profile_id: str, who: ApiKey | None):
         try:
             profile = store.get(profile_id)
-        except ProfileNotFound as e:
-            raise HTTPException(404, str(e)) from None
+        except ProfileNotFound:
+            if not valid_id(profile_id):
+                raise HTTPException(404, "not a profile id (expected a UUID)") from None
+            profile = None
         except StoreError as e:
-            raise HTTPException(500, str(e)) from None
-        if settings.api_keys and profile.owner != who:
+            if who is not None:  # whose it is cannot be read: for this key it does not exist
+                log.error("%s", e)
+                raise HTTPException(404, f"no profile {profile_id}") from None
+            raise RuntimeError(f"profile {profile_id} is unreadable") from e
+        if profile is None or (who is not None and not who.owns(profile.owner)):
             raise HTTPException(404, f"no profile {profile_id}")  # another key's profile does not exist for this one
         return profile
 
@@ -175,7 +209,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         keypoints: Annotated[list[UploadFile] | None, File(description="NAME.keypoints.json per photo")] = None,
         depth: Annotated[list[UploadFile] | None, File(description="NAME.depth.npy per photo (optional)")] = None,
         name: Annotated[str | None, Form(max_length=200)] = None,
-        who: str | None = Depends(owner),
+        who: ApiKey | None = Depends(owner),
     ):
         from enroll.enrol import EnrolmentError, check_height
 
@@ -185,44 +219,26 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             raise HTTPException(422, str(e)) from None
         if len(photos) > settings.max_photos:
             raise HTTPException(413, f"{len(photos)} photos: at most {settings.max_photos} per enrolment")
-        with tempfile.TemporaryDirectory(prefix="rewind-enrol-") as tmp:  # no photo outlives the request
-            folder = Path(tmp)
-            stems = []
-            for k, upload in enumerate(photos):
-                data, suffix = await read_image(upload, f"photos[{k}]")
-                stem = safe_stem(upload.filename, f"photo-{k:02d}")
-                if stem in stems:
-                    stem = f"{stem}-{k}"
-                stems.append(stem)
-                (folder / f"{stem}{suffix}").write_bytes(data)
-            for field_name, uploads, ending, reader in (("keypoints", keypoints, ".keypoints.json", read_json),
-                                                        ("depth", depth, ".depth.npy", read_npy)):
-                for k, upload in enumerate(uploads or []):
-                    stem = safe_stem(upload.filename, "")
-                    if stem not in stems:
-                        raise HTTPException(422, f"{field_name}[{k}] ({upload.filename}): matches no photo; name it "
-                                                 f"after its photo, e.g. {stems[0]}{ending}")
-                    data = await reader(upload, f"{field_name}[{k}]")
-                    target = folder / f"{stem}{ending}"
-                    if ending == ".keypoints.json":
-                        target.write_text(json.dumps(data))
-                    else:
-                        target.write_bytes(data)
-            return await _run(lambda: _enrol(folder, height_m, name, who))
+        return await _run(lambda: _enrol(photos, keypoints or [], depth or [], height_m, name, who))
 
-    def _enrol(folder: Path, height_m: float, name: str | None, who: str | None):
+    def _enrol(photos, keypoints, depth, height_m: float, name: str | None, who: ApiKey | None):
         from dataclasses import replace
 
+        from body.identity import IdentityError
         from enroll.enrol import EnrolmentError, enrol
         from enroll.fit import FitConfig
         from enroll.photos import PhotoError
 
-        try:
-            result = enrol(folder, height_m, _body(), replace(FitConfig(), iterations=settings.enrol_iterations),
-                           progress=False)
-        except (PhotoError, EnrolmentError) as e:
-            raise HTTPException(422, str(e)) from None
-        return _summary(store.add(result.identity, name, result.summary, owner=who))
+        with workspace.folder() as folder:
+            names, skipped = stage_photos(folder, photos, keypoints, depth, settings.max_photo_pixels,
+                                          settings.max_sidecar_bytes)
+            try:
+                result = enrol(folder, height_m, _body(), replace(FitConfig(), iterations=settings.enrol_iterations),
+                               progress=False)
+            except (PhotoError, EnrolmentError, IdentityError) as e:
+                raise HTTPException(422, as_client_names(str(e), names, folder)) from None
+        summary = {**result.summary, "warnings": skipped + list(result.summary.get("warnings", []))}
+        return _summary(store.add(result.identity, name, summary, owner=who.owner if who else None))
 
     async def _run(work):
         """Run blocking work through the queue, off the event loop."""
@@ -235,23 +251,25 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         return await run_in_threadpool(gated)
 
     @app.get("/identities", response_model=list[IdentitySummary])
-    def list_identities(who: str | None = Depends(owner)):
-        return [_summary(p) for p in store.list() if not settings.api_keys or p.owner == who]
+    def list_identities(who: ApiKey | None = Depends(owner)):
+        return [_summary(p) for p in store.list() if who is None or who.owns(p.owner)]
 
     @app.get("/identities/{profile_id}", response_model=Identity)
-    def get_identity(profile_id: str, who: str | None = Depends(owner)):
+    def get_identity(profile_id: str, who: ApiKey | None = Depends(owner)):
         return _summary(own_profile(profile_id, who), full=True)
 
     @app.delete("/identities/{profile_id}", status_code=204)
-    def delete_identity(profile_id: str, who: str | None = Depends(owner)):
+    def delete_identity(profile_id: str, who: ApiKey | None = Depends(owner)):
         own_profile(profile_id, who)
         try:
             store.delete(profile_id)
-        except ProfileNotFound as e:
-            raise HTTPException(404, str(e)) from None
+        except ProfileNotFound:
+            raise HTTPException(404, f"no profile {profile_id}") from None
+        watch.deleted(profile_id)  # work using it stops: streams close, a /track answers 409
 
     @app.post("/track", response_model=TrackResult,
-              responses={422: {"description": "a malformed clip"}, 413: {"description": "clip too long"}})
+              responses={422: {"description": "a malformed clip"}, 413: {"description": "clip too long"},
+                         409: {"description": "the profile was deleted while tracking"}})
     async def track(
         rig: Annotated[UploadFile, File(description="rig.json (rewind.rig/1)")],
         poses: Annotated[UploadFile, File(description="poses.json (rewind.poses/1)")],
@@ -265,27 +283,29 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         viz: Annotated[bool, Form(description="also return the visualisation video")] = False,
         input: Annotated[Input | None, Form(description="track from the images (the image front-end) or from "
                                                         "keypoints2d; default: images when given")] = None,
-        who: str | None = Depends(owner),
+        who: ApiKey | None = Depends(owner),
     ):
-        from synth.clip import ClipError, load_clip
+        uploads = {"rig": rig, "poses": poses, "keypoints2d": keypoints2d, "left": left, "right": right}
+        return await _run(lambda: _track_request(uploads, identity_id, who, prior, model, seed, viz, input))
 
-        identity = own_profile(identity_id, who).identity if identity_id else None
-        with tempfile.TemporaryDirectory(prefix="rewind-clip-") as tmp:
-            root = Path(tmp)
-            for filename, upload in (("rig.json", rig), ("poses.json", poses), ("keypoints2d.json", keypoints2d)):
-                if upload is not None:
-                    (root / filename).write_text(json.dumps(await read_json(upload, filename.removesuffix(".json"))))
-            for view, upload in (("left", left), ("right", right)):
-                if upload is not None:
-                    data, suffix = await read_media(upload, view)
-                    _unpack(root, view, data, suffix, 4 * settings.max_upload_bytes)
-            try:
-                clip = load_clip(root)
-            except ClipError as e:
-                raise HTTPException(422, str(e)) from None
-            if len(clip) > settings.max_clip_frames:
-                raise HTTPException(413, f"{len(clip)} frames: at most {settings.max_clip_frames} per request")
-            return await _run(lambda: _track(clip, identity, prior, model, seed, viz, input))
+    def _track_request(uploads: dict, identity_id: str | None, who: ApiKey | None, prior, model, seed, viz, inputs):
+        with watch.using(identity_id) as deleted:  # registered first: a delete from here on is seen
+            identity = own_profile(identity_id, who).identity if identity_id else None
+            with workspace.folder() as root:
+                (root / "uploads").mkdir()
+                for field, upload in uploads.items():
+                    if upload is not None:
+                        if field in ("left", "right"):
+                            media_suffix(upload, field)
+                        save(upload, root / "uploads" / field)
+                try:
+                    clip = loader.load(root, limits)
+                except Refused as e:
+                    raise HTTPException(e.status, e.detail) from None
+                out = _track(clip, identity, prior, model, seed, viz, inputs)
+            if deleted.is_set():
+                raise HTTPException(409, f"profile {identity_id} was deleted while this clip was tracked")
+            return out
 
     def _track(clip, identity, prior, model, seed, viz, inputs):
         from body.keypoint_file import KeypointSequence
@@ -298,7 +318,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             keypoints = track_clip(cascade, clip.rig, detections, clip.camera_poses, identity,
                                    use_prior=prior != "none", seed=seed)
         except (InputError, ModelError) as e:
-            raise HTTPException(422, str(e)) from None
+            raise HTTPException(422, str(e).replace(f"{clip.root}/", "").replace(str(clip.root), "the clip")) from None
         seconds = time.perf_counter() - start
         used = "none" if identity is None or prior == "none" or cascade is None else cascade.prior
         out = {**KeypointSequence(keypoints, clip.timestamps, clip.fps).to_dict(), "model": model, "prior": used,
@@ -317,7 +337,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     async def track_stream(websocket: WebSocket):
         from api.stream import serve_stream
 
-        await serve_stream(websocket, settings, store, gate)
+        await serve_stream(websocket, settings, store, gate, watch)
 
     return app
 
@@ -328,24 +348,3 @@ def _body():
     from body.models import load_body_model
 
     return load_body_model("anny")
-
-
-def _unpack(root: Path, view: str, data: bytes, suffix: str, limit: int) -> None:
-    """A view's upload into the clip layout: `VIEW.mp4`, or the frames of a zip in `VIEW/`
-    (at most `limit` bytes unpacked: no zip bombs)."""
-    if suffix == ".mp4":
-        (root / f"{view}.mp4").write_bytes(data)
-        return
-    folder = root / view
-    folder.mkdir()
-    try:
-        with zipfile.ZipFile(io.BytesIO(data)) as archive:
-            if sum(i.file_size for i in archive.infolist()) > limit:
-                raise HTTPException(413, f"{view}: the zip unpacks to more than {limit} bytes")
-            for k, info in enumerate(i for i in archive.infolist() if not i.is_dir()):
-                name = Path(info.filename).name  # never a path from the archive
-                if Path(name).suffix.lower() not in (".png", ".jpg", ".jpeg"):
-                    raise HTTPException(422, f"{view}: {info.filename} in the zip is not a PNG or JPEG frame")
-                (folder / f"{k:06d}-{safe_stem(name, 'frame')}{Path(name).suffix.lower()}").write_bytes(archive.read(info))
-    except zipfile.BadZipFile as e:
-        raise HTTPException(422, f"{view}: not a readable zip ({e})") from None

@@ -1,7 +1,8 @@
 """The bounded work queue: at most `queue_size` requests admitted (running or waiting),
 at most `workers` computing; beyond that a request is turned away at once (503). A live
-stream holds a place in the queue while open; its frames are small enough to run
-without a worker."""
+stream holds a place in the queue while open (once it has authenticated), and each of
+its frames computes under a stream worker: `stream_workers` of them, apart from the
+requests' workers, so a frame never waits behind a long enrolment."""
 
 from __future__ import annotations
 
@@ -14,9 +15,10 @@ class QueueFull(Exception):
 
 
 class WorkGate:
-    def __init__(self, queue_size: int, workers: int) -> None:
+    def __init__(self, queue_size: int, workers: int, stream_workers: int) -> None:
         self._admitted = threading.BoundedSemaphore(queue_size)
         self._running = threading.BoundedSemaphore(workers)
+        self._streaming = threading.BoundedSemaphore(stream_workers)
 
     @contextmanager
     def admitted(self):
@@ -33,4 +35,10 @@ class WorkGate:
         """A place in the queue, then a worker (blocks until one is free: call it off the
         event loop)."""
         with self.admitted(), self._running:
+            yield
+
+    @contextmanager
+    def stream_slot(self):
+        """A stream worker for one frame (blocks: call it off the event loop)."""
+        with self._streaming:
             yield

@@ -9,24 +9,41 @@ Protocol (JSON text messages):
     client -> {"keypoints2d": [2 x 56 x [u, v, confidence]], "camera_poses": [2 x 4x4]}
     server -> {"frame": t, "keypoints": 56 x [x, y, z], "ms": compute time}
     ...
-    server -> {"error": "..."} and closes (code 1008) on anything malformed
+    server -> {"error": "..."} and closes: 1008 malformed, unauthenticated, too slow or
+              too long; 1009 a message over max_stream_message_bytes; 1011 an internal
+              error (logged with the request id it shows); 1013 busy (with
+              "retry_after_s"); 4404 the stream's profile was deleted
 
-A stream holds a place in the work queue while it is open; when the queue is full the
-server answers {"error": "busy", "retry_after_s": N} and closes (code 1013).
+The key is checked first (from the header at once, else from the first message), and
+the first message must come within `stream_hello_timeout_s`; only then does the
+stream take a place in the work queue, so an idle or unauthenticated socket never
+holds one. Each frame must follow the last within `stream_idle_timeout_s`, a stream
+ends after `max_stream_frames`, and each frame computes under a stream worker
+(`api.gate`). Deleting the stream's profile closes it (4404).
 """
 
 from __future__ import annotations
 
+import asyncio
+import logging
 import time
+import uuid
 
 import numpy as np
 from fastapi import WebSocket, WebSocketDisconnect
 
 from api.gate import QueueFull
+from api.jsonlimits import JsonRefused, loads
+from api.keys import find_key
+
+log = logging.getLogger(__name__)
+_POLL_S = 0.25  # how often a waiting stream looks whether its profile was deleted
 
 
 class _Bad(Exception):
-    pass
+    def __init__(self, message: str, code: int = 1008) -> None:
+        super().__init__(message)
+        self.code = code
 
 
 def _array(message: dict, key: str, shape: tuple[int, ...]) -> np.ndarray:
@@ -34,41 +51,43 @@ def _array(message: dict, key: str, shape: tuple[int, ...]) -> np.ndarray:
         value = np.asarray(message[key], dtype=np.float64)
     except KeyError:
         raise _Bad(f"{key}: missing") from None
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise _Bad(f"{key}: expected numbers of shape {shape}") from None
     if value.shape != shape or not np.isfinite(value).all():
         raise _Bad(f"{key}: expected finite numbers of shape {shape}, got {value.shape}")
     return value
 
 
-def _open(hello: dict, header_key: str | None, settings, store):
+def _open(hello: dict, key, settings, store):
     """The tracker (and its model and prior names) a stream's first message asks for."""
     import torch
 
     from body.cameras import StereoRig
-    from enroll.store import StoreError
+    from enroll.store import ProfileNotFound, StoreError
     from tracker.pipeline import ModelError, shipped_cascade
 
-    if settings.api_keys:
-        owner = settings.api_keys.get(hello.get("api_key") or header_key or "")
-        if owner is None:
-            raise _Bad("missing or unknown API key")
-    else:
-        owner = None
     try:
         rig = StereoRig.from_dict(hello.get("rig"), prefix="rig: ")
     except (ValueError, TypeError, KeyError) as e:
         raise _Bad(str(e)) from None
     identity = None
-    if hello.get("identity_id"):
+    if hello.get("identity_id") is not None:
+        profile_id = hello["identity_id"]
+        if not isinstance(profile_id, str):
+            raise _Bad("identity_id: expected a profile id (a UUID)")
         try:
-            profile = store.get(str(hello["identity_id"]))
+            profile = store.get(profile_id)
+        except ProfileNotFound:
+            profile = None
         except StoreError as e:
-            raise _Bad(str(e)) from None
-        if settings.api_keys and profile.owner != owner:
-            raise _Bad(f"no profile {hello['identity_id']}")
+            log.error("stream: %s", e)
+            profile = None
+        if profile is None or (key is not None and not key.owns(profile.owner)):
+            raise _Bad(f"no profile {profile_id}")  # another key's profile does not exist for this one
         identity = profile.identity
     model, prior = hello.get("model", "student"), hello.get("prior")
+    if not isinstance(model, str) or not (prior is None or isinstance(prior, str)):
+        raise _Bad("model and prior: expected names")
     if model == "triangulate":
         raise _Bad("model triangulate: streams need a network model (student, teacher or perframe)")
     try:
@@ -76,8 +95,8 @@ def _open(hello: dict, header_key: str | None, settings, store):
     except ModelError as e:
         raise _Bad(str(e)) from None
     seed = hello.get("seed", 0)
-    if not isinstance(seed, int) or seed < 0:
-        raise _Bad("seed: expected a non-negative integer")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**31:
+        raise _Bad("seed: expected an integer from 0 to 2^31 - 1")
     tracker = cascade.tracker(rig, seed)
     use = identity is not None and prior != "none"
     with torch.no_grad():
@@ -85,49 +104,92 @@ def _open(hello: dict, header_key: str | None, settings, store):
     return tracker, model, cascade.prior if use else "none"
 
 
-def _step(tracker, detections, poses):
+def _step(gate, tracker, detections, poses):
     import torch
 
-    with torch.no_grad():
+    with gate.stream_slot(), torch.no_grad():
         return tracker.step(detections, poses)
 
 
-async def serve_stream(websocket: WebSocket, settings, store, gate) -> None:
+async def _message(websocket: WebSocket, settings, timeout: float, what: str, deleted=None) -> dict:
+    """The next JSON object from the client, within `timeout` seconds; _Bad otherwise, or
+    when `deleted` (a threading.Event) is set while waiting."""
+    pending = asyncio.ensure_future(websocket.receive())
+    deadline = time.monotonic() + timeout
+    try:
+        while not pending.done():
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise _Bad(f"no {what} within {timeout:g} s: closing")
+            await asyncio.wait({pending}, timeout=min(left, _POLL_S))
+            if deleted is not None and deleted.is_set():
+                raise _Bad("the profile of this stream was deleted", 4404)
+    finally:
+        pending.cancel()
+    message = pending.result()
+    if message["type"] == "websocket.disconnect":
+        raise WebSocketDisconnect(message.get("code", 1000))
+    if message.get("text") is None:
+        raise _Bad("binary messages are not part of the protocol: send JSON text")
+    data = message["text"].encode()
+    if len(data) > settings.max_stream_message_bytes:
+        raise _Bad(f"{what}: {len(data)} bytes, at most {settings.max_stream_message_bytes}", 1009)
+    try:
+        value = loads(data, settings.max_stream_message_bytes)
+    except JsonRefused as e:
+        raise _Bad(f"{what}: {e}") from None
+    if not isinstance(value, dict):
+        raise _Bad(f"{what}: expected a JSON object")
+    return value
+
+
+async def serve_stream(websocket: WebSocket, settings, store, gate, watch) -> None:
     await websocket.accept()
     try:
+        key = None
+        if settings.api_keys and "x-api-key" in websocket.headers:
+            key = find_key(settings.api_keys, websocket.headers["x-api-key"])
+            if key is None:
+                raise _Bad("unknown API key")
+        hello = await _message(websocket, settings, settings.stream_hello_timeout_s, "first message (with the rig)")
+        if settings.api_keys and key is None:
+            key = find_key(settings.api_keys, hello.get("api_key"))
+            if key is None:
+                raise _Bad("missing or unknown API key (send it as the X-API-Key header or as api_key)")
         with gate.admitted():
-            await _serve(websocket, settings, store)
+            await _serve(websocket, hello, key, settings, store, gate, watch)
     except QueueFull:
         await websocket.send_json({"error": "busy", "retry_after_s": settings.retry_after_s})
         await websocket.close(code=1013)
+    except WebSocketDisconnect:
+        pass
+    except _Bad as e:
+        await websocket.send_json({"error": str(e)})
+        await websocket.close(code=e.code)
+    except Exception:
+        request_id = uuid.uuid4().hex[:12]
+        log.exception("stream fault, request id %s", request_id)
+        await websocket.send_json({"error": f"internal error (request id {request_id})"})
+        await websocket.close(code=1011)
 
 
-async def _serve(websocket: WebSocket, settings, store) -> None:
+async def _serve(websocket: WebSocket, hello: dict, key, settings, store, gate, watch) -> None:
     import torch
     from starlette.concurrency import run_in_threadpool
 
-    try:
-        hello = await websocket.receive_json()
-        if not isinstance(hello, dict):
-            raise _Bad("the first message must be a JSON object with the rig")
-        tracker, model, prior = await run_in_threadpool(_open, hello, websocket.headers.get("x-api-key"), settings,
-                                                        store)
+    profile_id = hello.get("identity_id")
+    with watch.using(profile_id if isinstance(profile_id, str) else None) as deleted:
+        tracker, model, prior = await run_in_threadpool(_open, hello, key, settings, store)
         await websocket.send_json({"ready": True, "model": model, "prior": prior})
-        frame = 0
-        while True:
-            message = await websocket.receive_json()
-            if not isinstance(message, dict):
-                raise _Bad("each frame must be a JSON object")
+        for frame in range(settings.max_stream_frames):
+            message = await _message(websocket, settings, settings.stream_idle_timeout_s, "frame", deleted)
             detections = torch.as_tensor(_array(message, "keypoints2d", (2, 56, 3)), dtype=torch.float32)
             poses = torch.as_tensor(_array(message, "camera_poses", (2, 4, 4)), dtype=torch.float32)
             start = time.perf_counter()
-            keypoints = await run_in_threadpool(_step, tracker, detections, poses)
+            keypoints = await run_in_threadpool(_step, gate, tracker, detections, poses)
+            if deleted.is_set():
+                raise _Bad("the profile of this stream was deleted", 4404)
             ms = 1000 * (time.perf_counter() - start)
             await websocket.send_json({"frame": frame, "keypoints": np.round(keypoints.double().numpy(), 6).tolist(),
                                        "ms": round(ms, 3)})
-            frame += 1
-    except WebSocketDisconnect:
-        pass
-    except (_Bad, ValueError) as e:
-        await websocket.send_json({"error": str(e)})
-        await websocket.close(code=1008)
+        raise _Bad(f"the stream reached its maximum of {settings.max_stream_frames} frames")

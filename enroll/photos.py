@@ -3,7 +3,7 @@ focal length), and per photo the 2D keypoints and optional relative depth that a
 external estimator left beside it as sidecar files:
 
 - `NAME.keypoints.json`: `{"keypoints": [[u, v, score], ...]}` (or a flat list of 3K
-  numbers) in any layout of `enroll.layouts`, detected from the count or given as
+  numbers) in any layout of `body.layouts`, detected from the count or given as
   `"layout"`; a list of people under `"people"` (the largest is used); or a COCO(-
   WholeBody) annotation with `keypoints`, `foot_kpts`, `face_kpts`, `lefthand_kpts`,
   `righthand_kpts`.
@@ -13,6 +13,12 @@ external estimator left beside it as sidecar files:
 Intrinsics come from the EXIF focal length (FocalLength with FocalPlaneXResolution, or
 FocalLengthIn35mmFilm); without EXIF, a 35 mm-equivalent focal length of
 `DEFAULT_FOCAL_35MM` (a typical phone camera) is assumed.
+
+Every photo is decoded once, by PIL, and never past `MAX_PHOTO_PIXELS` (checked from
+the header, before anything is allocated): a JPEG larger than the photo network needs is
+decoded at a reduced scale (the decoder's 1/2, 1/4 or 1/8 DCT scaling), a PNG over the
+cap is refused. With sidecars the pixels are only checked to be readable, at the
+smallest scale.
 """
 
 from __future__ import annotations
@@ -25,12 +31,14 @@ from pathlib import Path
 import numpy as np
 
 from body.cameras.pinhole import FULL_FRAME_DIAGONAL_MM
-from enroll.layouts import LayoutError, detect_layout
+from body.layouts import LayoutError, detect_layout
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".webp")
 DEFAULT_FOCAL_35MM = 28.0
 KEYPOINT_SOURCES = ("auto", "sidecars", "network")
 MIN_KEYPOINTS = 6  # scored keypoints a photo needs to constrain a pose
+MAX_PHOTO_PIXELS = 2**24  # decoded at most (48 MB as RGB)
+NETWORK_PIXELS = 2**22  # the photo network's input is a 192 x 144 crop: more is never needed
 # EXIF tags
 _FOCAL_LENGTH, _FOCAL_35MM, _PLANE_X_RES, _PLANE_UNIT = 0x920A, 0xA405, 0xA20E, 0xA210
 _UNIT_MM = {2: 25.4, 3: 10.0, 4: 1.0, 5: 0.001}  # inch, cm, mm, um
@@ -81,19 +89,38 @@ def focal_from_exif(exif, width: int, height: int) -> float | None:
     return None
 
 
-def read_image_info(path: Path) -> tuple[int, int, float | None]:
-    """Width, height and EXIF focal length (px) of an image; PhotoError if unreadable."""
+def read_image_info(path: Path, max_pixels: int = MAX_PHOTO_PIXELS) -> tuple[int, int, float | None]:
+    """Width, height and EXIF focal length (px) of an image; PhotoError if unreadable or
+    over `max_pixels` even at a reduced scale."""
+    width, height, focal, _ = decode_photo(path, 1, max_pixels)
+    return width, height, focal
+
+
+def decode_photo(path: Path, target_pixels: int, max_pixels: int = MAX_PHOTO_PIXELS
+                 ) -> tuple[int, int, float | None, np.ndarray]:
+    """The photo's full width, height and EXIF focal length (px), and its pixels (H', W', 3
+    uint8 BGR): a larger JPEG reduced to at most `target_pixels` where its decoder can
+    (1/8 scale at most), never more than `max_pixels`."""
     from PIL import Image, UnidentifiedImageError
 
     try:
         with Image.open(path) as image:
-            image.verify()  # checks the whole file, not just the header
-        with Image.open(path) as image:
-            image.load()
             width, height = image.size
-            return width, height, focal_from_exif(image.getexif(), width, height)
+            focal = focal_from_exif(image.getexif(), width, height)
+            if image.format == "JPEG" and width * height > target_pixels:
+                # draft picks the strongest reduction still at least the size asked for: asking for half
+                # the side of `target_pixels` lands between a quarter of it and all of it
+                scale = math.sqrt(target_pixels / (width * height)) / 2
+                image.draft("RGB", (max(1, int(width * scale)), max(1, int(height * scale))))
+            if image.size[0] * image.size[1] > max_pixels:
+                raise PhotoError(f"{path.name}: {width} x {height} pixels, over the limit of {max_pixels} "
+                                 "(only JPEGs can be decoded at a reduced scale)")
+            pixels = np.asarray(image.convert("RGB"))[:, :, ::-1]
+    except Image.DecompressionBombError:  # PIL's own, far higher limit, met at its header
+        raise PhotoError(f"{path.name}: over the limit of {max_pixels} pixels") from None
     except (UnidentifiedImageError, OSError, SyntaxError) as e:
         raise PhotoError(f"{path.name}: not a readable image ({e})") from None
+    return width, height, focal, np.ascontiguousarray(pixels)
 
 
 def _people(data) -> list:
@@ -161,17 +188,20 @@ def load_photo(path: str | Path, keypoints: str = "auto") -> Photo:
     if keypoints not in KEYPOINT_SOURCES:
         raise ValueError(f"keypoints {keypoints!r}: expected one of {', '.join(KEYPOINT_SOURCES)}")
     path = Path(path)
-    width, height, focal = read_image_info(path)
     stem = path.with_suffix("")
     keypoint_file = stem.with_name(stem.name + ".keypoints.json")
     depth_file = stem.with_name(stem.name + ".depth.npy")
     if keypoints == "network" or (keypoints == "auto" and not keypoint_file.is_file()):
-        points, depth = _estimate(path)
+        full_width, _, focal, pixels = decode_photo(path, NETWORK_PIXELS)
+        # a reduced decode is the photo the fit sees: its size and focal length, scaled
+        width, height, focal = pixels.shape[1], pixels.shape[0], focal and focal * pixels.shape[1] / full_width
+        points, depth = _estimate(path, pixels)
         source = "network"
     elif not keypoint_file.is_file():
         raise PhotoError(f"{path.name}: no keypoints; put {keypoint_file.name} beside it (2D whole-body keypoints "
                          f"from a pose estimator, see `enroll --help`)")
     else:
+        width, height, focal = read_image_info(path)
         points = read_keypoints(keypoint_file)
         depth = read_depth(depth_file, width, height) if depth_file.is_file() else None
         source = "sidecar"
@@ -180,14 +210,9 @@ def load_photo(path: str | Path, keypoints: str = "auto") -> Photo:
     return Photo(path, width, height, focal, focal_source, points, depth, source)
 
 
-def _estimate(path: Path) -> tuple[np.ndarray, np.ndarray | None]:
-    import cv2
-
+def _estimate(path: Path, image: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
     from enroll.photo_frontend import NoPersonError, PhotoFrontEnd
 
-    image = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if image is None:
-        raise PhotoError(f"{path.name}: not a readable image")
     try:
         points, depth = PhotoFrontEnd.load().estimate(image)
     except NoPersonError as e:

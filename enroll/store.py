@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import fcntl
 import json
+import logging
 import os
 import re
 import shutil
@@ -31,7 +32,8 @@ from body.identity import IdentityError, IdentityPrior
 
 PROFILE_FORMAT = "rewind.profile/1"
 STORE_ENV = "REWIND_PROFILE_STORE"
-_ID = re.compile(r"^[0-9a-f]{8}-[0-9a-f]{4}-4[0-9a-f]{3}-[89ab][0-9a-f]{3}-[0-9a-f]{12}$")
+log = logging.getLogger(__name__)
+_ID = re.compile(r"[0-9a-f]{8}-[0-9a-f]{4}-4[0-9a-f]{3}-[89ab][0-9a-f]{3}-[0-9a-f]{12}\Z")  # \Z: no "id\n"
 _STAGING, _TRASH = ".staging-", ".trash-"
 
 
@@ -135,16 +137,23 @@ class ProfileStore:
                 raise StoreError(f"{path}: format {data.get('format')!r}, expected {PROFILE_FORMAT!r}")
             return Profile(data["id"], data.get("name"), data["created"], data.get("summary", {}),
                            IdentityPrior.from_dict(data["identity"]), data.get("owner"))
-        except (json.JSONDecodeError, KeyError, IdentityError) as e:
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError, AttributeError,
+                IdentityError) as e:
             raise StoreError(f"{path}: unreadable profile ({e})") from None
 
     def list(self) -> list[Profile]:
-        """Every complete profile, oldest first."""
+        """Every complete profile, oldest first; an unreadable one is logged and skipped,
+        so one damaged file never hides the others."""
         if not self.root.is_dir():
             return []
-        profiles = [self.get(entry.name) for entry in self.root.iterdir()
-                    if entry.is_dir() and valid_id(entry.name) and (entry / "profile.json").is_file()]
-        return sorted(profiles, key=lambda p: (p.created, p.id))
+        profiles = []
+        for entry in self.root.iterdir():
+            if entry.is_dir() and valid_id(entry.name) and (entry / "profile.json").is_file():
+                try:
+                    profiles.append(self.get(entry.name))
+                except StoreError as e:
+                    log.error("skipping a profile in the listing: %s", e)
+        return sorted(profiles, key=lambda p: (str(p.created), p.id))
 
     def delete(self, profile_id: str) -> None:
         """Remove a profile and everything stored with it."""

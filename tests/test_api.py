@@ -11,6 +11,7 @@ import pytest
 
 from api.background import free_port as _free_port
 from api.background import serving
+from api.keys import parse_keys
 from api.settings import Settings
 from cli.main import main as rewind_main
 
@@ -207,7 +208,7 @@ def test_an_oversize_chunked_upload_without_a_length_gets_413_too(server):
 
 
 def test_with_keys_every_route_but_health_needs_one_and_keys_see_only_their_own(tmp_path, enrolment_photos):
-    settings = Settings(store=tmp_path, api_keys={"alice-key-123": "alice", "bob-key-4567": "bob"}, enrol_iterations=5)
+    settings = Settings(store=tmp_path, api_keys=parse_keys("alice:alice-key-123,bob:bob-key-4567"), enrol_iterations=5)
     with serving(settings) as url:
         assert httpx.get(f"{url}/health").status_code == 200
         r = httpx.get(f"{url}/identities")
@@ -275,5 +276,7 @@ def test_profiles_survive_a_restart_and_a_server_killed_mid_enrolment_leaves_no_
         time.sleep(3)  # fitting
         process.kill()
     assert [p.id for p in ProfileStore(tmp_path).list()] == [kept]
+    assert list((tmp_path / ".requests").iterdir()), "the killed enrolment's photos should still be there"
     with server_process(tmp_path, port, iterations=5):
         assert [p["id"] for p in httpx.get(f"{url}/identities").json()] == [kept]
+        assert list((tmp_path / ".requests").iterdir()) == []  # swept at start-up: no photo outlives a crash
