@@ -249,8 +249,8 @@ def _read_keypoints2d(path: Path, frames: int) -> np.ndarray:
     except (ValueError, TypeError):
         raise ClipError(f"{path}: frames: expected T x 2 x K x 3 numbers (K keypoints of one layout)") from None
     if kp.ndim != 4 or kp.shape[0] != frames or kp.shape[1] != 2 or kp.shape[3] != 3:
-        raise ClipError(f"{path}: frames: expected {frames} x 2 x K x 3 (one per pose, K keypoints of one layout), "
-                        f"got shape {kp.shape}")
+        raise ClipError(f"{path}: frames: expected {frames} x 2 x 56 x 3 (one per pose; K x 3 for K keypoints of "
+                        f"another layout), got shape {kp.shape}")
     try:
         layout = detect_layout(kp.shape[2], "rewind" if "names" in data else data.get("layout"))
     except LayoutError as e:

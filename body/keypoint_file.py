@@ -84,11 +84,13 @@ def parse_keypoints(data: Any, where: str = "keypoints") -> KeypointSequence:
 
     if not isinstance(data, dict):
         fail("top level", f"expected a JSON object, got {type(data).__name__}")
-    for key in ("format", "fps", "frame", "names", "keypoints", "timestamps"):
+    # the format first: another kind of file should be named as such, not for a missing field
+    if data.get("format") != KEYPOINTS_FORMAT:
+        got = f"a {data['format']!r} file" if "format" in data else "no format tag"
+        fail("format", f"expected {KEYPOINTS_FORMAT!r} (a keypoint sequence, as `rewind track` writes), got {got}")
+    for key in ("fps", "frame", "names", "keypoints", "timestamps"):
         if key not in data:
             fail(key, "missing")
-    if data["format"] != KEYPOINTS_FORMAT:
-        fail("format", f"expected {KEYPOINTS_FORMAT!r}, got {data['format']!r}")
     fps = data["fps"]
     if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not math.isfinite(fps) or fps <= 0:
         fail("fps", f"expected a positive number, got {fps!r}")

@@ -162,7 +162,7 @@ def run_table(args: argparse.Namespace) -> int:
 
 
 def _write(prefix: str, title: str, command: str, rows: list[dict]) -> None:
-    from synth.dataset import code_version
+    from body.provenance import code_version
 
     Path(prefix).parent.mkdir(parents=True, exist_ok=True)
     report = {"title": title, "command": command, "code_version": code_version(), "rows": rows}
@@ -236,7 +236,7 @@ def _end_to_end(clip_dir: str, directory: Path) -> dict:
     import numpy as np
     import torch
 
-    from synth.clip import load_clip
+    from body.clip import load_clip
     from tracker.frontend import EgoFrontEnd
     from tracker.inference import Tracker
 

@@ -15,8 +15,13 @@ class CommandError(Exception):
 
 
 def print_json(obj: Any) -> None:
-    json.dump(obj, sys.stdout)
-    sys.stdout.write("\n")
+    """One line of strict JSON. NaN is not JSON: a value that cannot be computed must be
+    null with its reason, so a non-finite number here is a bug, reported as such."""
+    try:
+        text = json.dumps(obj, allow_nan=False)
+    except ValueError:
+        raise RuntimeError("a result is not a finite number, which JSON cannot hold (a bug: please report it)") from None
+    sys.stdout.write(text + "\n")
 
 
 def add_body_model_flags(parser: argparse.ArgumentParser) -> None:

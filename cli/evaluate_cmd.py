@@ -8,7 +8,7 @@ import torch
 
 from body.keypoint_file import load_keypoints
 from cli.common import CommandError, print_json
-from tracker.metrics import CONTACT_HEIGHT_M, all_metrics
+from tracker.metrics import CONTACT_HEIGHT_M, checked_metrics
 
 LABELS = {
     "mpjpe_body": "MPJPE body",
@@ -29,7 +29,9 @@ def add_parser(sub) -> None:
             "of equal length) and print MPJPE and PA-MPJPE for body and hands, bone-length error and "
             "foot skate, in millimetres. Hands are measured relative to their wrists; PA- metrics align "
             "each frame with a similarity transform first. Foot skate counts ankle/toe keypoints below "
-            f"{CONTACT_HEIGHT_M['ankle']} m / {CONTACT_HEIGHT_M['toe']} m (floor contact) in the prediction."
+            f"{CONTACT_HEIGHT_M['ankle']} m / {CONTACT_HEIGHT_M['toe']} m (floor contact) in the prediction. "
+            "A metric that cannot be computed (the hand metrics and Bone Err. of a prediction tracked without a "
+            'hand model) is n/a: null in --json, with the reason under "undefined".'
         ),
         epilog="Example: rewind evaluate --pred result.json --gt clip/gt.json --json",
     )
@@ -43,11 +45,12 @@ def run(args: argparse.Namespace) -> int:
     pred, gt = load_keypoints(args.pred), load_keypoints(args.gt)
     if len(pred) != len(gt):
         raise CommandError(f"{args.pred} has {len(pred)} frames but {args.gt} has {len(gt)}; they must match")
-    metrics = all_metrics(torch.as_tensor(pred.keypoints), torch.as_tensor(gt.keypoints))
+    metrics, reasons = checked_metrics(torch.as_tensor(pred.keypoints), torch.as_tensor(gt.keypoints))
     if args.json:
-        print_json({**{k: round(v, 4) for k, v in metrics.items()}, "frames": len(gt), "units": "mm"})
+        print_json({**{k: None if v is None else round(v, 4) for k, v in metrics.items()}, "undefined": reasons,
+                    "frames": len(gt), "units": "mm"})
         return 0
     print(f"{len(gt)} frames")
     for key, value in metrics.items():
-        print(f"{LABELS[key]:30s} {value:9.2f} mm")
+        print(f"{LABELS[key]:30s} " + (f"{value:9.2f} mm" if value is not None else f"      n/a    {reasons[key]}"))
     return 0

@@ -6,10 +6,12 @@ import argparse
 import logging
 import sys
 
-from cli import benchmark_cmd, body_cmd, evaluate_cmd, profiles_cmd, serve_cmd, synth_cmd, tracker_cmd, vision_cmd
+from cli import (benchmark_cmd, body_cmd, clip_cmd, evaluate_cmd, profiles_cmd, rig_cmd, serve_cmd, synth_cmd,
+                 tracker_cmd, vision_cmd)
 from cli.common import run_guarded
 
-COMMANDS = (body_cmd, evaluate_cmd, synth_cmd, tracker_cmd, vision_cmd, benchmark_cmd, profiles_cmd, serve_cmd)
+COMMANDS = (body_cmd, evaluate_cmd, synth_cmd, rig_cmd, clip_cmd, tracker_cmd, vision_cmd, benchmark_cmd, profiles_cmd,
+            serve_cmd)
 
 
 def build_parser() -> argparse.ArgumentParser:

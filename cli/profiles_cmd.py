@@ -12,7 +12,9 @@ def add_parser(sub) -> None:
                        description="The profile store that `enroll` writes (default: $REWIND_PROFILE_STORE or ./profiles).")
     which = p.add_subparsers(dest="action", metavar="ACTION", required=True)
     for action, help_text in (("list", "every profile: id, name, height, exemplars, created"),
-                              ("show", "one profile in full (its identity prior included)"),
+                              ("show", "one profile: id, name, height, exemplars, created and its enrolment "
+                                       "summary; with --json the whole profile (rewind.profile/1, its identity prior "
+                                       "included)"),
                               ("delete", "remove a profile and everything stored with it")):
         q = which.add_parser(action, help=help_text, description=help_text)
         if action != "list":

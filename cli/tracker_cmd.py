@@ -93,11 +93,15 @@ def add_parser(sub) -> None:
                        help="which prior of the profile conditions the tracker: each has its own shipped body "
                             "model; none tracks without (default: exemplar with a profile)")
     track.add_argument("--model", default="student",
-                       help="student or teacher (the shipped cascades), perframe or triangulate (the baselines), "
-                            "or a run folder / .pt file of a body model (default: student)")
+                       help="student or teacher (the shipped cascades: body and hand model of the --prior), perframe "
+                            "or triangulate (the baselines), or a run folder / .pt file of a body model with "
+                            "--hand-model (default: student)")
     track.add_argument("--hand-model", metavar="MODEL.pt",
                        help="the hand model to cascade after a body model given as a path (the shipped ones "
-                            "come in pairs)")
+                            "come in pairs); a body model needs one, or --no-hands")
+    track.add_argument("--no-hands", action="store_true",
+                       help="track the body only, with no hand model: the finger keypoints stay on the wrists "
+                            "(rewind evaluate then reports no hand metrics)")
     track.add_argument("--input", choices=("images", "keypoints"),
                        help="track from the clip's stereo images (the image front-end finds the 2D keypoints) or "
                             "from its keypoints2d.json (default: images when the clip has them)")
@@ -147,12 +151,33 @@ def run_distill(args: argparse.Namespace) -> int:
     return 0
 
 
-def _model_file(path: str) -> Path:
+def _model_file(path: str, flag: str = "--model") -> Path:
+    from tracker.pipeline import MODELS
+
     p = Path(path)
     p = p / "model.pt" if p.is_dir() else p
     if not p.is_file():
-        raise CommandError(f"--model {path}: no model.pt there (train one with `rewind train`)")
+        raise CommandError(f"{flag} {path}: no model.pt there (train one with `rewind train`, or name a shipped "
+                           f"model: {', '.join(MODELS)}){_shipped_hint(path)}")
     return p
+
+
+def _shipped_hint(name: str) -> str:
+    """How to ask for a shipped checkpoint named without its path, e.g. `body-student`."""
+    from tracker.pipeline import SHIPPED
+
+    stem = Path(name).name.removesuffix(".pt")
+    if not (SHIPPED / f"{stem}.pt").is_file():
+        return ""
+    part, _, rest = stem.partition("-")
+    size, _, prior = rest.partition("-")
+    if part == "body" and size in ("student", "teacher") and prior in ("", "height", "shape", "bones"):
+        return f"; {stem} is the body model of a shipped cascade: --model {size}" + (prior and f" --prior {prior}")
+    if stem == "perframe-joint":
+        return "; that is the shipped per-frame baseline: --model perframe"
+    if part == "hand":
+        return f"; {stem} is a hand model: --hand-model {SHIPPED / stem}.pt after a body --model"
+    return f"; give the shipped checkpoint by its path: {SHIPPED / stem}.pt"
 
 
 def _load_profile(path: str):
@@ -181,21 +206,8 @@ def _load_profile(path: str):
         return sequence.identity
 
 
-def run_track(args: argparse.Namespace) -> int:
-    import torch
-
-    from body.keypoint_file import KeypointSequence, save_keypoints
-    from synth.clip import load_clip
-    from tracker.pipeline import MODELS, InputError, ModelError, clip_detections, load_cascade, shipped_cascade, track_clip
-
-    clip = load_clip(args.clip)
-    torch.set_num_threads(2)  # the image network's convolutions use both cores
-    start = time.perf_counter()
-    try:
-        detections, inputs = clip_detections(clip, args.input)
-    except InputError as e:
-        raise CommandError(str(e)) from None
-    detect_seconds = time.perf_counter() - start
+def _identity(args: argparse.Namespace):
+    """The identity prior of --profile-id or --profile, or None; a prior asked for needs one."""
     if args.profile_id:
         from enroll.store import ProfileStore, StoreError
 
@@ -205,16 +217,78 @@ def run_track(args: argparse.Namespace) -> int:
             raise CommandError(f"--profile-id: {e}") from None
     else:
         prior = _load_profile(args.profile) if args.profile else None
+    if args.prior not in (None, "none") and prior is None:
+        raise CommandError(f"--prior {args.prior}: there is no profile to condition on; give --profile or "
+                           "--profile-id (or --prior none)")
+    return prior
+
+
+def _cascade(args: argparse.Namespace, prior):
+    """The models of --model (None for triangulation), checked against the other flags."""
+    from tracker.pipeline import MODELS, ModelError, load_cascade, shipped_cascade
+
     try:
         if args.model in MODELS:
+            if args.hand_model:
+                raise CommandError(f"--hand-model: --model {args.model} comes with its own; give the body model as a "
+                                   "path to cascade another hand model after it")
             cascade = shipped_cascade(args.model, args.prior)
         else:
-            cascade = load_cascade(_model_file(args.model), args.hand_model and _model_file(args.hand_model))
+            hand = args.hand_model and _model_file(args.hand_model, "--hand-model")
+            cascade = load_cascade(_model_file(args.model), hand)
             if args.prior not in (None, "none", cascade.prior):
                 raise CommandError(f"--prior {args.prior}: the model was trained with the {cascade.prior} prior")
-        # a frame is many small operations: one thread beats a pool that spins between them
-        torch.set_num_threads(1)
-        start = time.perf_counter()
+    except ModelError as e:
+        raise CommandError(str(e)) from None
+    if cascade is None and prior is not None and args.prior != "none":
+        raise CommandError("--model triangulate takes no identity prior (leave out --profile / --profile-id)")
+    return _hands(cascade, args)
+
+
+def _hands(cascade, args: argparse.Namespace):
+    """The cascade with its hand model checked: a body model alone would leave every finger
+    keypoint on its wrist, so that needs --no-hands, which drops a hand model."""
+    from dataclasses import replace
+
+    if cascade is None or cascade.body.config.part != "body":
+        if args.no_hands or args.hand_model:
+            flag = "--no-hands" if args.no_hands else "--hand-model"
+            raise CommandError(f"{flag}: --model {args.model} tracks the whole body in one model; it takes no hand "
+                               "model")
+        return cascade
+    if args.no_hands:
+        if args.hand_model:
+            raise CommandError("--no-hands and --hand-model: give one of them")
+        return replace(cascade, hand=None)
+    if cascade.hand is None:
+        raise CommandError(f"--model {args.model} is a body model: give its hand model with --hand-model "
+                           "(e.g. tracker/checkpoints/hand-student.pt), or --no-hands to track the body only")
+    if cascade.hand.config.part != "hand":
+        raise CommandError(f"--hand-model {args.hand_model}: a {cascade.hand.config.part} model, not a hand model")
+    return cascade
+
+
+def run_track(args: argparse.Namespace) -> int:
+    import torch
+
+    from body.keypoint_file import KeypointSequence, save_keypoints
+    from body.clip import load_clip
+    from tracker.pipeline import InputError, ModelError, clip_detections, track_clip
+
+    clip = load_clip(args.clip)
+    prior = _identity(args)
+    cascade = _cascade(args, prior)  # every flag is checked before the images are read
+    torch.set_num_threads(2)  # the image network's convolutions use both cores
+    start = time.perf_counter()
+    try:
+        detections, inputs = clip_detections(clip, args.input)
+    except InputError as e:
+        raise CommandError(str(e)) from None
+    detect_seconds = time.perf_counter() - start
+    # a frame is many small operations: one thread beats a pool that spins between them
+    torch.set_num_threads(1)
+    start = time.perf_counter()
+    try:
         keypoints = track_clip(cascade, clip.rig, detections, clip.camera_poses, prior,
                                use_prior=args.prior != "none", seed=args.seed)
     except ModelError as e:

@@ -247,7 +247,7 @@ def _posed(body, shape, rotations, with_vertices: bool, vertex_ids):
 def fit_photos(body, photos: list[Photo], height_m: float, prior: BodyPrior | None = None,
                config: FitConfig = FitConfig(), progress: bool = True) -> FitResult:
     """Fit one person to their photos."""
-    from tqdm import tqdm
+    from body.progress import progress_bar
 
     torch.manual_seed(config.seed)
     prior = prior or BodyPrior.for_body(body)
@@ -267,7 +267,7 @@ def fit_photos(body, photos: list[Photo], height_m: float, prior: BodyPrior | No
     optimiser = torch.optim.AdamW(parameters, lr=config.learning_rate, weight_decay=0.0)
     schedule = torch.optim.lr_scheduler.ExponentialLR(optimiser, gamma=1.0 - config.lr_decay)
     visible = alignment = None
-    bar = tqdm(range(config.iterations), desc="fitting", disable=not progress, leave=False, mininterval=0.5)
+    bar = progress_bar(range(config.iterations), desc="fitting", disable=not progress, leave=False, mininterval=0.5)
     for step in bar:
         rotations = problem.rotations()
         use_depth = with_depth and step >= config.depth_from * config.iterations

@@ -6,7 +6,7 @@ import shutil
 import pytest
 
 from cli.main import main as rewind_main
-from synth.clip import ClipError, load_clip
+from body.clip import ClipError, load_clip
 
 pytestmark = pytest.mark.slow
 

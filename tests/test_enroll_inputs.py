@@ -8,7 +8,7 @@ from PIL import Image
 
 from body import skeleton
 from enroll.exemplars import most_diverse
-from enroll.layouts import COCO_WHOLEBODY133, LAYOUTS, SAPIENS308, LayoutError, detect_layout
+from body.layouts import COCO_WHOLEBODY133, LAYOUTS, SAPIENS308, LayoutError, detect_layout
 from enroll.photos import PhotoError, focal_from_exif, load_photo, photo_files
 
 

@@ -12,7 +12,7 @@ from body import skeleton
 from body.keypoint_file import load_keypoints
 from cli.enroll_cmd import main as enroll_main
 from cli.main import main as rewind_main
-from synth.clip import load_clip
+from body.clip import load_clip
 from tests.conftest import REPO
 
 pytestmark = pytest.mark.slow

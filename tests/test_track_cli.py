@@ -15,7 +15,7 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def workspace(anny_body, tmp_path_factory):
     root = tmp_path_factory.mktemp("track")
-    config = BenchmarkConfig(name="tiny", bvh_fraction=0.0, splits={
+    config = BenchmarkConfig(name="tiny", mocap_fraction=0.0, splits={
         "train": SplitConfig(identities=2, first_identity_seed=0, clips_per_identity=1, clip_frames=40),
         "val": SplitConfig(identities=1, first_identity_seed=50, clips_per_identity=1, clip_frames=20)})
     build_dataset(root / "data", config, progress=False)

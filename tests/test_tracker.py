@@ -161,7 +161,7 @@ def test_a_tiny_training_run_lowers_the_loss(anny_body, tmp_path):
     from tracker.config import TrainConfig
     from tracker.train import train
 
-    config = BenchmarkConfig(name="tiny", bvh_fraction=0.0, splits={
+    config = BenchmarkConfig(name="tiny", mocap_fraction=0.0, splits={
         "train": SplitConfig(identities=2, first_identity_seed=0, clips_per_identity=1, clip_frames=40)})
     data = build_dataset(tmp_path / "data", config, progress=False)
     model = DenoiserConfig(part="body", dim=32, graph_heads=2, temporal_heads=2, window=4, prior="height")

@@ -40,7 +40,9 @@ class EgoFrontEnd:
         for name, images, camera in (("left", left, rig.cameras[0]), ("right", right, rig.cameras[1])):
             if images.shape[1:3] != (camera.height, camera.width):
                 raise FrontEndError(f"{name} images are {images.shape[2]}x{images.shape[1]} px, but the rig's "
-                                    f"{name} camera is {camera.width}x{camera.height}")
+                                    f"{name} camera is {camera.width}x{camera.height}: resize the images, or make "
+                                    f"the rig for their size (rewind rig make CALIBRATION --image-size "
+                                    f"{images.shape[2]}x{images.shape[1]})")
         return self.detections(self.detector.detect(np.concatenate([left, right])))
 
     def detections(self, keypoints: np.ndarray) -> np.ndarray:

@@ -10,9 +10,14 @@ Every function takes predicted and ground-truth keypoints `(..., T, 56, 3)` in m
 - Hand PA-MPJPE: per-frame, per-hand similarity Procrustes on the 21 keypoints.
 - Bone Err.: mean |predicted - true| length over the `skeleton.BONES` segments.
 - Foot Skate: see `foot_skate`.
+
+`checked_metrics` is what reports use: a metric that cannot be computed is None, with
+the reason, never NaN.
 """
 
 from __future__ import annotations
+
+import math
 
 import torch
 
@@ -30,6 +35,11 @@ _BODY = list(skeleton.BODY)
 _HANDS = [list(h) for h in skeleton.HANDS]
 _FOOT = [skeleton.INDEX[f"{s}_{p}"] for p in CONTACT_HEIGHT_M for s in ("left", "right")]
 _FOOT_THRESHOLD = [CONTACT_HEIGHT_M[p] for p in CONTACT_HEIGHT_M for _ in ("left", "right")]
+# A hand whose 21 keypoints all lie within this of its wrist has no fingers (a body
+# model tracked without a hand model leaves them there).
+_COLLAPSED_HAND_M = 1e-6
+NO_FINGERS = ("the prediction has no finger keypoints (all on the wrists: tracked without a hand model, "
+              "e.g. with --no-hands)")
 
 
 def _errors(pred: torch.Tensor, gt: torch.Tensor) -> torch.Tensor:
@@ -94,3 +104,16 @@ def all_metrics(pred: torch.Tensor, gt: torch.Tensor) -> dict[str, float]:
         "bone_err": bone_err(pred, gt),
         "foot_skate": foot_skate(pred),
     }
+
+
+def checked_metrics(pred: torch.Tensor, gt: torch.Tensor) -> tuple[dict[str, float | None], dict[str, str]]:
+    """`all_metrics`, with None for each metric that cannot be computed, and why (keyed alike)."""
+    metrics = all_metrics(pred, gt)
+    reasons = {}
+    if bool((_wrist_relative(pred).norm(dim=-1) < _COLLAPSED_HAND_M).all()):
+        # Bone Err. spans the 40 finger bones too
+        reasons = {"mpjpe_hand": NO_FINGERS, "pa_mpjpe_hand": NO_FINGERS, "bone_err": NO_FINGERS}
+    for key, value in metrics.items():
+        if key not in reasons and not math.isfinite(value):
+            reasons[key] = "not finite: the keypoints are degenerate (e.g. coincide)"
+    return {k: None if k in reasons else v for k, v in metrics.items()}, reasons

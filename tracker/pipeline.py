@@ -102,7 +102,7 @@ def track_clip(cascade: Cascade | None, rig: StereoRig, keypoints2d: np.ndarray,
 
 
 def clip_detections(clip, inputs: str | None = None) -> tuple[np.ndarray, str]:
-    """(T, 2, 56, 3) detections of a clip (`synth.clip.Clip`) and where they came from:
+    """(T, 2, 56, 3) detections of a clip (`body.clip.Clip`) and where they came from:
     "images" runs the image front-end on its stereo frames, "keypoints" reads its
     keypoints2d.json; None takes the images when the clip has them."""
     from tracker.frontend import EgoFrontEnd, FrontEndError

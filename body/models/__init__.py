@@ -18,8 +18,12 @@ def load_body_model(name: str = "anny", model_dir: str | Path | None = None, **k
     if name == "smplx":
         if model_dir is None:
             raise ValueError("the smplx body model needs --model-dir: the folder holding SMPLX_NEUTRAL.npz")
-        from body.models.smplx_model import SmplxBody
-
+        try:
+            from body.models.smplx_model import SmplxBody
+        except ModuleNotFoundError as e:
+            if e.name != "smplx":
+                raise
+            raise ValueError('the smplx body model needs the smplx package: pip install -e ".[smplx]"') from None
         return SmplxBody(model_dir, **kwargs)
     raise ValueError(f"unknown body model {name!r}; expected one of {', '.join(BODY_MODELS)}")
 

@@ -1,4 +1,5 @@
-"""Whole-body keypoint layouts of external estimators, mapped onto the toolkit's 56.
+"""Whole-body keypoint layouts of external estimators, mapped onto the toolkit's 56: what
+enrolment's photo sidecars and a clip's keypoints2d.json read.
 
 Supported: the toolkit's own 56 (`rewind`), COCO 17, COCO-WholeBody 133 and Sapiens
 (Goliath) 308. Each target keypoint is the mean of one or more source keypoints; the
@@ -55,12 +56,13 @@ class Layout:
         return len(self.names)
 
     def to_rewind(self, points: np.ndarray) -> np.ndarray:
-        """(K, 3) u, v, score in this layout -> (56, 3) in the toolkit's layout."""
+        """(..., K, 3) u, v, score in this layout -> (..., 56, 3) in the toolkit's layout."""
         index = {n: i for i, n in enumerate(self.names)}
-        out = np.zeros((skeleton.NUM_KEYPOINTS, 3))
+        out = np.zeros((*points.shape[:-2], skeleton.NUM_KEYPOINTS, 3))
         for target, (sources, weight) in self.sources.items():
-            rows = points[[index[s] for s in sources]]
-            out[skeleton.INDEX[target]] = [*rows[:, :2].mean(axis=0), weight * rows[:, 2].min()]
+            rows = points[..., [index[s] for s in sources], :]
+            out[..., skeleton.INDEX[target], :2] = rows[..., :2].mean(axis=-2)
+            out[..., skeleton.INDEX[target], 2] = weight * rows[..., 2].min(axis=-1)
         return out
 
 

@@ -1,0 +1,61 @@
+"""`rewind track` refuses what would silently give a wrong answer, and says what to do."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from body import skeleton
+from body.keypoint_file import load_keypoints
+from cli.main import main as rewind_main
+
+SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "clip"
+CHECKPOINTS = Path(__file__).resolve().parents[1] / "tracker" / "checkpoints"
+
+
+def _track(tmp_path, *flags):
+    return rewind_main(["track", str(SAMPLE), "--out", str(tmp_path / "result.json"), "--input", "keypoints", *flags])
+
+
+def test_a_body_model_without_a_hand_model_is_refused(tmp_path, capsys):
+    assert _track(tmp_path, "--model", str(CHECKPOINTS / "body-student-images.pt")) == 2
+    err = capsys.readouterr().err
+    assert "is a body model: give its hand model with --hand-model" in err and "--no-hands" in err
+    assert not (tmp_path / "result.json").exists()
+
+
+def test_no_hands_tracks_the_body_and_evaluate_reports_no_hand_metrics(tmp_path, capsys):
+    assert _track(tmp_path, "--model", str(CHECKPOINTS / "body-student-images.pt"), "--no-hands") == 0
+    keypoints = load_keypoints(tmp_path / "result.json").keypoints
+    hands = [list(h) for h in skeleton.HANDS]
+    assert np.allclose(keypoints[:, hands[0]], keypoints[:, hands[0][:1]])  # fingers on the wrist
+    capsys.readouterr()
+    assert rewind_main(["evaluate", "--pred", str(tmp_path / "result.json"), "--gt", str(SAMPLE / "gt.json"),
+                        "--json"]) == 0
+    out = json.loads(capsys.readouterr().out, parse_constant=lambda c: pytest.fail(f"{c} in JSON"))
+    assert out["mpjpe_hand"] is None and out["pa_mpjpe_hand"] is None and out["mpjpe_body"] > 0
+    assert "no finger keypoints" in out["undefined"]["pa_mpjpe_hand"] and set(out["undefined"]) == {
+        "mpjpe_hand", "pa_mpjpe_hand", "bone_err"}
+
+
+def test_a_prior_with_no_profile_to_condition_on_is_refused(tmp_path, capsys):
+    assert _track(tmp_path, "--prior", "exemplar") == 2
+    assert "--prior exemplar: there is no profile to condition on" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name, hint", [
+    ("body-student", "--model student"),
+    ("body-teacher-height", "--model teacher --prior height"),
+    ("perframe-joint", "--model perframe"),
+    ("hand-student", "after a body --model"),
+])
+def test_a_shipped_checkpoint_named_as_a_model_gets_the_name_to_use(tmp_path, capsys, name, hint):
+    assert _track(tmp_path, "--model", name) == 2
+    err = capsys.readouterr().err
+    assert "student, teacher, perframe, triangulate" in err and err.rstrip().endswith(hint)
+
+
+def test_a_hand_model_beside_a_shipped_cascade_is_refused(tmp_path, capsys):
+    assert _track(tmp_path, "--model", "student", "--hand-model", str(CHECKPOINTS / "hand-teacher.pt")) == 2
+    assert "--hand-model: --model student comes with its own" in capsys.readouterr().err
