@@ -66,6 +66,7 @@ class IdentitySummary(BaseModel):
     fitted_height_m: float | None = None
     seconds: float | None = None
     warnings: list[str] = Field(default_factory=list)
+    skipped_photos: list[str] = Field(default_factory=list, description="each photo left out, and why")
 
 
 class Identity(IdentitySummary):
@@ -92,7 +93,8 @@ def _summary(profile, full: bool = False) -> dict:
     s = profile.summary
     out = {"id": profile.id, "name": profile.name, "created": profile.created, "height_m": profile.identity.height_m,
            "num_exemplars": profile.identity.num_exemplars, "mean_residual_px": s.get("mean_residual_px"),
-           "fitted_height_m": s.get("fitted_height_m"), "seconds": s.get("seconds"), "warnings": s.get("warnings", [])}
+           "fitted_height_m": s.get("fitted_height_m"), "seconds": s.get("seconds"), "warnings": s.get("warnings", []),
+           "skipped_photos": s.get("skipped_photos", [])}
     return {**out, "identity": profile.identity.to_dict()} if full else out
 
 
@@ -235,9 +237,10 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             try:
                 result = enrol(folder, height_m, _body(), replace(FitConfig(), iterations=settings.enrol_iterations),
                                progress=False)
-            except (PhotoError, EnrolmentError, IdentityError) as e:
-                raise HTTPException(422, as_client_names(str(e), names, folder)) from None
-        summary = {**result.summary, "warnings": skipped + list(result.summary.get("warnings", []))}
+            except (PhotoError, EnrolmentError, IdentityError) as e:  # e.g. too few usable photos left
+                raise HTTPException(422, as_client_names("; ".join(skipped + [str(e)]), names, folder)) from None
+            client = [[as_client_names(m, names, folder) for m in result.summary[k]] for k in ("skipped_photos", "warnings")]
+        summary = {**result.summary, "skipped_photos": skipped + client[0], "warnings": skipped + client[1]}
         return _summary(store.add(result.identity, name, summary, owner=who.owner if who else None))
 
     async def _run(work):
@@ -285,6 +288,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                                                         "keypoints2d; default: images when given")] = None,
         who: ApiKey | None = Depends(owner),
     ):
+        if prior not in (None, "none") and identity_id is None:
+            raise HTTPException(422, f"prior {prior} conditions on an enrolled identity: give identity_id")
         uploads = {"rig": rig, "poses": poses, "keypoints2d": keypoints2d, "left": left, "right": right}
         return await _run(lambda: _track_request(uploads, identity_id, who, prior, model, seed, viz, input))
 

@@ -90,6 +90,8 @@ def _open(hello: dict, key, settings, store):
         raise _Bad("model and prior: expected names")
     if model == "triangulate":
         raise _Bad("model triangulate: streams need a network model (student, teacher or perframe)")
+    if prior not in (None, "none") and identity is None:
+        raise _Bad(f"prior {prior} conditions on an enrolled identity: give identity_id")
     try:
         cascade = shipped_cascade(model, prior)
     except ModelError as e:

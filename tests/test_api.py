@@ -89,6 +89,13 @@ def test_track_with_and_without_a_profile(server, enrolment_photos, clip):
     assert np.abs(np.subtract(results["exemplar"]["keypoints"], results["none"]["keypoints"])).max() > 1e-4
 
 
+def test_a_prior_without_a_profile_is_refused(server, clip):
+    url, _ = server
+    r = httpx.post(f"{url}/track", files=_clip_files(clip), data={"prior": "exemplar"}, timeout=60)
+    assert r.status_code == 422
+    assert r.json()["detail"] == "prior exemplar conditions on an enrolled identity: give identity_id"
+
+
 def test_the_stream_answers_every_frame_as_the_offline_track_does(server, clip):
     from websockets.sync.client import connect
 
@@ -116,6 +123,7 @@ def test_the_stream_answers_every_frame_as_the_offline_track_does(server, clip):
     ("text as photo", 415, "not a JPEG or PNG image"),
     ("height 7", 422, "between 0.5 and 2.5"),
     ("keypoints of no photo", 422, "matches no photo"),
+    ("too few usable photos", 422, "1 usable photos of 2, at least 3 needed; photo-00.jpg: not a readable"),
 ])
 def test_bad_enrolments_are_refused_with_a_clear_message_and_store_nothing(server, enrolment_photos, case, status,
                                                                           message):
@@ -128,6 +136,8 @@ def test_bad_enrolments_are_refused_with_a_clear_message_and_store_nothing(serve
         files = [("photos", ("notes.jpg", b"just some text", "image/jpeg"))] + files[1:]
     elif case == "height 7":
         data["height_m"] = "7"
+    elif case == "too few usable photos":  # of two photos, one unreadable past its header
+        files = [("photos", ("photo-00.jpg", files[0][1][1][:40], "image/jpeg"))] + files[1:]
     else:
         files.append(("keypoints", ("elsewhere.keypoints.json", b"{}", "application/json")))
     r = httpx.post(f"{url}/identities", files=files, data=data, timeout=60)
@@ -172,6 +182,19 @@ def test_enrolment_without_keypoint_files_uses_the_photo_network(server, enrolme
     r = httpx.post(f"{url}/identities", files=files, data={"height_m": "1.79"}, timeout=120)
     assert r.status_code == 201, r.text
     assert (store / r.json()["id"] / "profile.json").is_file()
+
+
+def test_an_unreadable_photo_is_skipped_and_listed_in_the_answer(server, enrolment_photos):
+    url, store = server
+    broken = ("photos", ("broken.jpg", (enrolment_photos / "photo-00.jpg").read_bytes()[:40], "image/jpeg"))
+    r = httpx.post(f"{url}/identities", files=_photo_files(enrolment_photos) + [broken], data={"height_m": "1.79"},
+                   timeout=120)
+    assert r.status_code == 201, r.text
+    skipped = r.json()["skipped_photos"]
+    assert len(skipped) == 1 and skipped[0].startswith("broken.jpg: not a readable image"), skipped
+    assert str(store) not in skipped[0] and "photo-010" not in skipped[0]
+    assert any(w.startswith("broken.jpg") for w in r.json()["warnings"])
+    httpx.delete(f"{url}/identities/{r.json()['id']}")
 
 
 def test_bad_tracks_are_refused(server, clip):

@@ -260,7 +260,9 @@ def test_enrolment_attacks_are_refused_with_json_and_leave_the_store_alone(serve
 
 
 def test_sidecars_pair_by_the_whole_name_whatever_its_characters(server, enrolment_photos):
-    url, _ = server
+    from enroll.store import ProfileStore
+
+    url, store = server
     # dots inside a name, non-ASCII names, and names that would sanitise alike
     names = ["sam.front", "Zoë", "山田", "a b", "a_b", "a?b", "x", "x.", "photo-000", "photo-001"]
     files = []
@@ -270,7 +272,9 @@ def test_sidecars_pair_by_the_whole_name_whatever_its_characters(server, enrolme
                                     photo.with_suffix(".keypoints.json").read_bytes(), "application/json")))
     r = httpx.post(f"{url}/identities", files=files, data={"height_m": "1.79"}, headers=ALICE, timeout=120)
     assert r.status_code == 201, r.text
-    assert r.json()["num_exemplars"] == 10
+    # every photo used, each with its own sidecar (an unpaired one would go to the photo network)
+    assert r.json()["skipped_photos"] == []
+    assert ProfileStore(store).get(r.json()["id"]).summary["keypoints_from"] == ["sidecar"]
     httpx.delete(f"{url}/identities/{r.json()['id']}", headers=ALICE)
 
 
@@ -286,7 +290,8 @@ def test_a_48_megapixel_jpeg_is_enrolled_at_a_reduced_scale_and_a_huge_png_is_sk
               ("keypoints", ("huge.keypoints.json", files[1][1][1], "application/json"))]
     r = httpx.post(f"{url}/identities", files=files, data={"height_m": "1.79"}, headers=ALICE, timeout=120)
     assert r.status_code == 201, r.text
-    assert r.json()["num_exemplars"] == 10
+    skipped = r.json()["skipped_photos"]  # the 48 MP JPEG is used: only the PNG is left out
+    assert len(skipped) == 1 and "huge.png): 8000 x 8000 pixels, over the limit" in skipped[0], skipped
     assert any("huge.png): 8000 x 8000 pixels, over the limit" in w and "skipped" in w for w in r.json()["warnings"])
     httpx.delete(f"{url}/identities/{r.json()['id']}", headers=ALICE)
 
@@ -336,6 +341,8 @@ def test_idle_unauthenticated_sockets_never_take_a_queue_place(server, clip):
     ("a message nested 100000 deep", lambda c: _nested(100_000).decode(), "bytes, at most"),
     ("a message nested 40 deep", lambda c: _nested(40).decode(), "nested deeper than"),
     ("a message with NaN", lambda c: '{"rig": NaN, "api_key": "alice-key-123"}', "must be finite"),
+    ("a prior without a profile", lambda c: _hello(c, prior="exemplar", api_key="alice-key-123"),
+     "conditions on an enrolled identity"),
 ])
 def test_bad_stream_openings_close_with_a_clear_error(server, clip, case, send, message):
     url, _ = server
