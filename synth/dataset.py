@@ -33,7 +33,7 @@ import torch
 from body.cameras import save_rig
 from body.identity import IdentityPrior
 from body.provenance import code_version
-from synth.motion_library import MotionFile, MotionFolder, motion_files
+from synth.motion_library import MotionFile, MotionFolder, motion_files, share_of
 from synth.observations import DetectorNoise
 from synth.rig import PoseNoise, default_rig
 
@@ -53,6 +53,9 @@ class SplitConfig:
     clip_frames: int
     first_clip_seed: int = 0
     sources: tuple[str, ...] = ("procedural", "mocap")
+    # the share of motion files this split draws from (a key of BenchmarkConfig.motion_shares);
+    # None: every file
+    motion_share: str | None = None
 
     def __post_init__(self) -> None:
         unknown = [s for s in self.sources if s not in ("procedural", "mocap")]
@@ -72,6 +75,9 @@ class BenchmarkConfig:
     # back to the procedural source where no file is found (the data is optional)
     mocap_fraction: float = 0.5
     motion_dirs: tuple[MotionFolder, ...] = (MotionFolder("mocap/bandai_namco_1"),)
+    # motion files split into named shares by a stable hash of their names (share -> fraction),
+    # so that splits drawing from different shares never perform the same source file
+    motion_shares: dict[str, float] = field(default_factory=dict)
     render: bool = False
     pose_noise: PoseNoise = field(default_factory=PoseNoise)
     detector: DetectorNoise = field(default_factory=DetectorNoise)
@@ -106,6 +112,13 @@ class BenchmarkConfig:
         except (TypeError, KeyError, AttributeError) as e:
             raise ValueError(f"not a benchmark config ({e})") from None
 
+    def __post_init__(self) -> None:
+        unknown = {n: s.motion_share for n, s in self.splits.items()
+                   if s.motion_share is not None and s.motion_share not in self.motion_shares}
+        if unknown:
+            raise ValueError(f"split(s) {', '.join(unknown)} draw from motion share(s) {', '.join(map(str, unknown.values()))} "
+                             f"that motion_shares does not define")
+
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
@@ -125,6 +138,8 @@ class ClipMaker:
         self.body = body or AnnyBody()
         self.rig = default_rig()
         self.motion_files: list[MotionFile] = [f for d in config.motion_dirs for f in motion_files(d, data_root())]
+        self._shares = {name: [f for f in self.motion_files if share_of(f, config.motion_shares) == name]
+                        for name in config.motion_shares}
         self._identities: dict[int, Any] = {}
         self._priors: dict[int, IdentityPrior] = {}
 
@@ -140,16 +155,17 @@ class ClipMaker:
             self._priors[seed] = self.identity(seed).prior(self.body)
         return self._priors[seed]
 
-    def motion(self, identity_seed: int, clip_seed: int, frames: int,
-               sources: tuple[str, ...]) -> tuple[Motion, MotionFile | None]:
+    def motion(self, identity_seed: int, clip_seed: int, frames: int, sources: tuple[str, ...],
+               share: str | None = None) -> tuple[Motion, MotionFile | None]:
         """The clip's motion performed by the identity, and the motion file it came from
-        (None: the procedural source)."""
+        (None: the procedural source); files from the motion `share` only, when given."""
         from synth.retarget import file_motion
 
         identity = self.identity(identity_seed)
         rng = np.random.default_rng([identity_seed, 7, clip_seed])
-        if "mocap" in sources and self.motion_files and rng.random() < self.config.mocap_fraction:
-            file = self.motion_files[rng.integers(len(self.motion_files))]
+        files = self.motion_files if share is None else self._shares[share]
+        if "mocap" in sources and files and rng.random() < self.config.mocap_fraction:
+            file = files[rng.integers(len(files))]
             candidate = file_motion(self.body, identity, None, clip_seed, file.path, file.asf)
             if len(candidate) >= frames:
                 start = int(rng.integers(len(candidate) - frames + 1))
@@ -165,8 +181,9 @@ class ClipMaker:
             rig=self.rig, render=render, prior=self.prior(identity_seed),
         )
 
-    def make(self, identity_seed: int, clip_seed: int, frames: int, sources: tuple[str, ...]) -> dict[str, Any]:
-        motion, file = self.motion(identity_seed, clip_seed, frames, sources)
+    def make(self, identity_seed: int, clip_seed: int, frames: int, sources: tuple[str, ...],
+             share: str | None = None) -> dict[str, Any]:
+        motion, file = self.motion(identity_seed, clip_seed, frames, sources, share)
         sim = self.simulate(identity_seed, clip_seed, motion, self.config.render)
         return {
             "keypoints": sim.keypoints.astype(np.float32),
@@ -208,7 +225,8 @@ def build_dataset(out: str | Path, config: BenchmarkConfig, splits: list[str] | 
             if not final.exists():
                 clips = []
                 for identity_seed, clip_seed in shard:
-                    clips.append(maker.make(identity_seed, clip_seed, split.clip_frames, split.sources))
+                    clips.append(maker.make(identity_seed, clip_seed, split.clip_frames, split.sources,
+                                            split.motion_share))
                     bar.update(1)
                 _write_shard(final, clips)
             else:
@@ -217,7 +235,29 @@ def build_dataset(out: str | Path, config: BenchmarkConfig, splits: list[str] | 
         priors = {str(s): maker.prior(s).to_dict() for s in split.identity_seeds()}
         (folder / "identities.json").write_text(json.dumps(priors))
         summary["splits"][name] = {"clips": len(jobs), "frames_per_clip": split.clip_frames, "shards": len(shards)}
+    sources = {name: split_sources(out, name) for name in summary["splits"]}
+    for name, used in sources.items():
+        summary["splits"][name].update(source_shares(used, sources.get("train") if name != "train" else None))
     (out / "dataset.json").write_text(json.dumps(summary, indent=1))
+    return out
+
+
+def split_sources(root: Path, split: str) -> np.ndarray:
+    """(N,) the source of every clip of a split on disk: "procedural" or a motion file name."""
+    shards = sorted(p for p in (root / split).glob("shard-[0-9]*") if not p.name.endswith(".partial"))
+    return np.concatenate([np.load(p / "source.npy") for p in shards]) if shards else np.array([], dtype=str)
+
+
+def source_shares(sources: np.ndarray, train: np.ndarray | None) -> dict[str, float]:
+    """The share of a split's clips (and so frames: a split's clips are of one length) that
+    are motion capture and procedural, and, beside a training split, the share of its
+    clips that perform a motion file some training clip performs too."""
+    mocap = sources != "procedural"
+    out = {"mocap_share": round(float(mocap.mean()), 4) if len(sources) else 0.0,
+           "procedural_share": round(float((~mocap).mean()), 4) if len(sources) else 0.0}
+    if train is not None:
+        seen = set(train[train != "procedural"].tolist())
+        out["shares_motion_file_with_train"] = round(float(np.isin(sources, list(seen)).mean()), 4) if len(sources) else 0.0
     return out
 
 

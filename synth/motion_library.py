@@ -10,6 +10,7 @@ named groups `style` and/or `content`) or from a JSON file beside each motion
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 from dataclasses import dataclass
@@ -75,3 +76,17 @@ def _labels(path: Path, stem: str, source: str | None, pattern: re.Pattern | Non
     except json.JSONDecodeError as e:
         raise MotionFileError(f"{beside.name}:{e.lineno}: not valid JSON: {e.msg}") from None
     return {k: str(data[k]) for k in ("style", "content") if isinstance(data, dict) and k in data}
+
+
+def share_of(file: MotionFile, shares: dict[str, float]) -> str | None:
+    """The share (of `shares`, name -> fraction) that `file` belongs to, by a stable hash
+    of its name: adding or removing files never moves another file to another share."""
+    if not shares:
+        return None
+    u = int(hashlib.sha256(file.path.name.encode()).hexdigest()[:12], 16) / 16**12
+    total, edge = sum(shares.values()), 0.0
+    for name, fraction in shares.items():
+        edge += fraction / total
+        if u < edge:
+            return name
+    return list(shares)[-1]  # u within rounding of 1

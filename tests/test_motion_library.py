@@ -64,3 +64,42 @@ def test_a_config_takes_several_motion_folders_and_round_trips():
 def test_an_unknown_clip_source_is_refused():
     with pytest.raises(ValueError, match="unknown clip source.*bvh"):
         SplitConfig(identities=1, first_identity_seed=0, clips_per_identity=1, clip_frames=30, sources=("bvh",))
+
+
+def test_motion_shares_are_stable_and_near_their_fractions(tmp_path):
+    from synth.motion_library import MotionFile, share_of
+
+    files = [MotionFile(tmp_path / f"take_{k:04d}.bvh", None, "", "") for k in range(2000)]
+    shares = {"train": 0.8, "test": 0.2}
+    assigned = [share_of(f, shares) for f in files]
+    assert 0.75 < assigned.count("train") / len(files) < 0.85
+    assert [share_of(f, shares) for f in files[::-1]][::-1] == assigned  # by name, not by order
+
+
+def test_a_split_drawing_from_an_undefined_share_is_refused():
+    with pytest.raises(ValueError, match="draw from motion share.*novel"):
+        BenchmarkConfig(name="x", splits={"test": SplitConfig(1, 0, 1, 30, motion_share="novel")},
+                        motion_shares={"train": 0.9, "test": 0.1})
+
+
+@pytest.mark.slow
+def test_splits_on_separate_shares_never_perform_the_same_motion_file(tmp_path, anny_body):
+    import json
+
+    from synth.dataset import build_dataset
+
+    motions = tmp_path / "motions"
+    motions.mkdir()
+    for k in range(8):
+        (motions / f"take_{k}.bvh").write_text(cmu_bvh_text("original", cmu_walk(240, 120.0), 120.0))
+    split = dict(first_identity_seed=0, clips_per_identity=3, clip_frames=30, sources=("mocap",))
+    config = BenchmarkConfig(
+        name="shares", mocap_fraction=1.0, motion_dirs=(MotionFolder(str(motions)),),
+        motion_shares={"train": 0.5, "test": 0.5},
+        splits={"train": SplitConfig(identities=2, motion_share="train", **split),
+                "test": SplitConfig(identities=1, motion_share="test", **{**split, "first_identity_seed": 50})},
+    )
+    out = build_dataset(tmp_path / "ds", config, progress=False)
+    summary = json.loads((out / "dataset.json").read_text())["splits"]
+    assert summary["train"]["mocap_share"] == 1.0 and summary["test"]["mocap_share"] == 1.0
+    assert summary["test"]["shares_motion_file_with_train"] == 0.0
