@@ -8,9 +8,11 @@ identity 0, and the limb directions (the 8 segments of upper arms, forearms, thi
 shins) are compared with the source's, beside two references in the same table: the
 identity's style laid over the motion (the default of `rewind synth clip`), and the rest
 pose, which ignores the motion. Speed is output frames (30 fps) per second, from reading
-the file to the grounded motion, style included or not.
+the file to the grounded motion, style included or not, on `--threads` torch threads
+(default 1: the work is many small tensor operations, which a second thread slows down
+whenever the other core is busy; a dataset build scales by running processes).
 
-    python -m benchmarks.motion_import [--per-dataset 12] [--out benchmarks/results/motion_import.json]
+    python -m benchmarks.motion_import [--per-dataset 12] [--threads 1] [--out benchmarks/results/motion_import.json]
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import argparse
 import time
 
 import numpy as np
+import torch
 
 from benchmarks import write_report
 from body.models.anny_model import AnnyBody
@@ -87,8 +90,10 @@ def summarise(rows: list[dict]) -> dict:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--per-dataset", type=int, default=12, help="Bandai Namco files sampled per dataset")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
     parser.add_argument("--out", default="benchmarks/results/motion_import.json")
     args = parser.parse_args()
+    torch.set_num_threads(args.threads)
 
     body = AnnyBody()
     identity = SyntheticIdentity.from_seed(0, body)
@@ -111,7 +116,7 @@ def main() -> None:
     print(f"all: {overall['frames_per_s']['identity']:.0f} output frames/s with style (goal {GOAL_FRAMES_PER_S:.0f})")
     write_report(args.out, {
         "benchmark": "motion_import",
-        "command": f"python -m benchmarks.motion_import --per-dataset {args.per_dataset}",
+        "command": f"python -m benchmarks.motion_import --per-dataset {args.per_dataset} --threads {args.threads}",
         "identity_seed": 0,
         "goal_frames_per_s": GOAL_FRAMES_PER_S,
         "overall": overall,
