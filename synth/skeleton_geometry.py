@@ -41,9 +41,13 @@ def smallest_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def interpolate_frames(rotations: np.ndarray, i0: np.ndarray, i1: np.ndarray, w: np.ndarray) -> np.ndarray:
     """(n, J, 3, 3) rotations a fraction `w` (n,) of the way from frame `i0` to frame `i1`
     of `rotations` (T, J, 3, 3), per joint along the shortest arc (slerp), in one batch.
-    Where w is 0 the frame `i0` is copied bit-exact."""
-    r0 = torch.as_tensor(rotations[i0])
-    relative = r0.transpose(-1, -2) @ torch.as_tensor(rotations[i1])
+    Where w is 0 the frame `i0` is copied bit-exact, and so are joints that never move
+    (most of a retargeted body's 104 bones)."""
+    out = rotations[i0]
+    moving = np.flatnonzero((rotations != rotations[:1]).any(axis=(0, 2, 3)))
+    r0 = torch.as_tensor(out[:, moving])
+    relative = r0.transpose(-1, -2) @ torch.as_tensor(rotations[i1][:, moving])
     step = roma.rotmat_to_rotvec(relative) * torch.as_tensor(w, dtype=r0.dtype)[:, None, None]
     slerped = (r0 @ roma.rotvec_to_rotmat(step)).numpy()
-    return np.where((w == 0)[:, None, None, None], rotations[i0], slerped)
+    out[:, moving] = np.where((w == 0)[:, None, None, None], out[:, moving], slerped)
+    return out
