@@ -40,8 +40,8 @@ class MocapMotion:
     unit: str | None  # the file's length unit ("cm", "inch/0.45", ...); None: not known
     scale_to_m: float | None  # metres per file unit; None when the unit is not known
 
-    def _forward(self) -> tuple[np.ndarray, np.ndarray]:
-        """(T, J, 3, 3) global rotations and (T, J, 3) global positions."""
+    def forward_kinematics(self) -> tuple[np.ndarray, np.ndarray]:
+        """(T, J, 3, 3) global rotations and (T, J, 3) global positions, in one pass."""
         rot = np.empty_like(self.rotations)
         pos = np.empty_like(self.positions)
         for j, p in enumerate(self.parents):
@@ -55,15 +55,15 @@ class MocapMotion:
 
     def global_rotations(self) -> np.ndarray:
         """(T, J, 3, 3) joint orientations in the file's world frame."""
-        return self._forward()[0]
+        return self.forward_kinematics()[0]
 
     def global_positions(self) -> np.ndarray:
         """(T, J, 3) joint positions in the file's world frame."""
-        return self._forward()[1]
+        return self.forward_kinematics()[1]
 
     def end_site_positions(self) -> dict[int, np.ndarray]:
         """Joint index -> (T, 3) position of its End Site (the tip)."""
-        rot, pos = self._forward()
+        rot, pos = self.forward_kinematics()
         return {j: pos[:, j] + rot[:, j] @ off for j, off in self.end_sites.items()}
 
     def rest_positions(self) -> np.ndarray:

@@ -81,10 +81,10 @@ PARENT = {
 LATERAL = {"hips": ("left_thigh", "right_thigh"), "chest": ("left_upper_arm", "right_upper_arm")}
 
 
-def _world_axes(source: MocapMotion, index: dict[str, int]) -> np.ndarray:
-    """(3, 3) rotation from the file's world axes to the project's: its up (mean hips
-    to head) becomes +Z, and the first frame's left (thighs) becomes +X."""
-    pos = source.global_positions()
+def _world_axes(pos: np.ndarray, index: dict[str, int]) -> np.ndarray:
+    """(3, 3) rotation from the file's world axes to the project's, from the source's
+    (T, J, 3) joint positions: its up (mean hips to head) becomes +Z, and the first
+    frame's left (thighs) becomes +X."""
     up = (pos[:, index["head"]] - pos[:, index["hips"]]).mean(axis=0)
     left = pos[0, index["left_thigh"]] - pos[0, index["right_thigh"]]
     axes = frame(up, left)
@@ -115,7 +115,8 @@ def retarget(body: AnnyBody, shape: torch.Tensor, source: MocapMotion, joint_map
     index = {c: source.names.index(src[-1]) for c, src in joint_map.joints.items()
              if c in ANNY_BONE or c.endswith("toe")}
     first = {c: source.names.index(src[0]) for c, src in joint_map.joints.items()}
-    C = _world_axes(source, index)
+    global_rotations, global_positions = source.forward_kinematics()
+    C = _world_axes(global_positions, index)
     rest_src = source.rest_positions() @ C.T
     leg = _leg_length(lambda c: rest_src[first[c]])
     if not leg > 0:
@@ -148,7 +149,7 @@ def retarget(body: AnnyBody, shape: torch.Tensor, source: MocapMotion, joint_map
             q = smallest_rotation(q @ (anny_head[child] - anny_head[c]), d_src) @ q
         Q[c] = q
 
-    G = np.einsum("ab,tjbc,dc->tjad", C, source.global_rotations(), C)  # world deltas from the rest
+    G = np.einsum("ab,tjbc,dc->tjad", C, global_rotations, C)  # world deltas from the rest
     if "head" in Q and "chest" in Q:
         # A rest pose says nothing about where its head looks, and the head sets the
         # camera view: on average over the clip, the head faces where the chest faces.
@@ -167,7 +168,7 @@ def retarget(body: AnnyBody, shape: torch.Tensor, source: MocapMotion, joint_map
     for j in range(1, len(body.joint_names)):
         local[:, j] = np.swapaxes(delta[:, parents[j]], -1, -2) @ delta[:, j]
 
-    hips = source.global_positions()[:, index["hips"]] @ C.T
+    hips = global_positions[:, index["hips"]] @ C.T
     ratio = _leg_length(anny_head.__getitem__) / leg
     return Motion(local, ratio * (hips - hips[0]), source.fps)
 
@@ -238,7 +239,8 @@ def limb_direction_error(source: MocapMotion, joint_map: JointMap, keypoints: np
 
     index = {c: source.names.index(src[-1]) for c, src in joint_map.joints.items()}
     first = {c: source.names.index(src[0]) for c, src in joint_map.joints.items()}
-    pos = source.global_positions()[: len(keypoints)] @ _world_axes(source, index).T
+    pos = source.global_positions()
+    pos = pos[: len(keypoints)] @ _world_axes(pos, index).T
     angles = []
     for (a, b), (ka, kb) in LIMB_SEGMENTS:
         d_src = pos[:, first[b]] - pos[:, first[a]]
