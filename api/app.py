@@ -239,8 +239,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                                progress=False)
             except (PhotoError, EnrolmentError, IdentityError) as e:  # e.g. too few usable photos left
                 raise HTTPException(422, as_client_names("; ".join(skipped + [str(e)]), names, folder)) from None
-            client = [[as_client_names(m, names, folder) for m in result.summary[k]] for k in ("skipped_photos", "warnings")]
-        summary = {**result.summary, "skipped_photos": skipped + client[0], "warnings": skipped + client[1]}
+            left_out = [as_client_names(m, names, folder) for m in result.summary["skipped_photos"]]
+            warnings = [as_client_names(m, names, folder) for m in result.summary["warnings"]]
+        summary = {**result.summary, "skipped_photos": skipped + left_out, "warnings": skipped + warnings}
         return _summary(store.add(result.identity, name, summary, owner=who.owner if who else None))
 
     async def _run(work):

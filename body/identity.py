@@ -27,7 +27,8 @@ from body import skeleton
 from body.geometry import heading_rotation
 
 IDENTITY_FORMAT = "rewind.identity/1"
-HEIGHT_RANGE_M = (0.5, 2.6)
+HEIGHT_RANGE_M = (0.5, 2.5)  # standing heights a profile may have (enrolment checks its input against it)
+NUM_EXEMPLARS = 10  # exemplar poses a full profile keeps
 MAX_BONE_M = 1.0
 # Canonical-form tolerances when reading a file: 1 mm, and a heading within 1 degree.
 _CENTRE_TOL_M = 1e-3

@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from cli.common import CommandError, add_body_model_flags, print_json, run_guarded
+from enroll import MIN_PHOTOS
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -21,8 +22,11 @@ def build_parser() -> argparse.ArgumentParser:
             "their 56 keypoints with scores and their relative depth), or from sidecar files beside "
             "each photo when there are any: NAME.keypoints.json ([u, v, score] per keypoint, in the "
             "toolkit's 56 layout, COCO 17, COCO-WholeBody 133 or Sapiens 308) and optionally "
-            "NAME.depth.npy (relative depth, any scale and shift). The focal length comes from the photo's EXIF, else a 28 mm-equivalent "
-            "lens is assumed. Photos are not kept unless --keep-photos."
+            "NAME.depth.npy (relative depth, any scale and shift), both of the photo as displayed (its EXIF "
+            "orientation applied). The focal length comes from the photo's EXIF, else a 28 mm-equivalent "
+            "lens is assumed. A photo that cannot be used (unreadable, no person found) is skipped with a "
+            "warning; enrolment fails only when fewer than --min-photos remain. Photos are not kept unless "
+            "--keep-photos."
         ),
         epilog="Example: enroll --photos ./me --height 1.75 --name alex --report me.png --json",
     )
@@ -36,6 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where keypoints and depth come from: sidecar files, the photo network, or (auto, the "
                         "default) the sidecars of each photo that has them and the network for the others")
     p.add_argument("--iterations", type=int, default=3000, help="optimiser iterations of the fit (default 3000)")
+    p.add_argument("--min-photos", type=int, default=MIN_PHOTOS, metavar="N",
+                   help=f"usable photos needed, after skipping the unusable ones (default {MIN_PHOTOS})")
     p.add_argument("--json", action="store_true", help="print one JSON object describing the new profile")
     add_body_model_flags(p)
     return p
@@ -53,13 +59,15 @@ def run(args: argparse.Namespace) -> int:
     check_height(args.height)
     if args.iterations < 1:
         raise CommandError(f"--iterations {args.iterations}: expected a positive number")
+    if args.min_photos < 1:
+        raise CommandError(f"--min-photos {args.min_photos}: expected a positive number")
     try:
         photos = photo_files(args.photos)
     except PhotoError as e:
         raise CommandError(f"--photos {e}") from None
     body = load_body_model(args.body_model, args.model_dir)
     result = enrol(photos, args.height, body, replace(FitConfig(), iterations=args.iterations),
-                   progress=not args.json, keypoints=args.keypoints)
+                   progress=not args.json, keypoints=args.keypoints, min_photos=args.min_photos)
     if args.report:
         from enroll.report import draw_report
 
@@ -76,7 +84,8 @@ def run(args: argparse.Namespace) -> int:
                     "exemplars": result.identity.exemplars.round(5).tolist(), **s})
     else:
         print(profile.id)
-        print(f"  {s['photos_used']} photos, {s['num_exemplars']} exemplar poses, mean 2D residual "
+        print(f"  {s['photos_used']} photos ({len(s['skipped_photos'])} skipped), {s['num_exemplars']} exemplar "
+              f"poses, mean 2D residual "
               f"{s['mean_residual_px']:.1f} px, fitted height {s['fitted_height_m']:.3f} m "
               f"(given {args.height:.3f} m), {s['seconds']:.0f} s")
         for warning in s["warnings"]:
@@ -87,7 +96,11 @@ def run(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    return run_guarded("enroll", run, build_parser().parse_args(argv))
+    try:
+        return run_guarded("enroll", run, build_parser().parse_args(argv))
+    except BrokenPipeError:  # output piped into `head` and the like; the profile is stored by then
+        sys.stderr.close()  # nor the interpreter's own complaint when it flushes at exit
+        return 0
 
 
 if __name__ == "__main__":

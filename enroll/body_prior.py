@@ -47,6 +47,12 @@ class BodyPrior:
         data = np.load(path)
         return cls(data["shape_mean"], data["shape_std"], data["pose_mean"], data["pose_std"])
 
+    def pose_distance(self, rotations: torch.Tensor) -> np.ndarray:
+        """(N, J, 3, 3) world poses -> (N,) the RMS deviation of each from the mean pose, in
+        units of the spread (the root's heading left out, as in the fit)."""
+        z = (pose_vectors(rotations).numpy() - self.pose_mean) / self.pose_std
+        return np.sqrt((z**2).mean(axis=(1, 2)))
+
     @classmethod
     def for_body(cls, body) -> BodyPrior:
         """The shipped prior of this body model, or the generic one."""
@@ -81,6 +87,15 @@ def split_root(rotation: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     return yaw, roma.rotmat_to_rotvec(tilt)
 
 
+def pose_vectors(rotations: torch.Tensor) -> torch.Tensor:
+    """(N, J, 3, 3) world poses -> (N, J, 3) the prior's pose parameters: rotation vectors,
+    row 0 the root's tilt."""
+    rotations = torch.as_tensor(rotations, dtype=torch.float64)
+    vectors = roma.rotmat_to_rotvec(rotations)
+    vectors[:, 0] = split_root(rotations[:, 0])[1]
+    return vectors
+
+
 def measure(seeds: list[int]) -> tuple[BodyPrior, dict]:
     """The prior of the Anny identities `seeds` of the synthetic world."""
     from body.progress import progress_bar
@@ -95,8 +110,7 @@ def measure(seeds: list[int]) -> tuple[BodyPrior, dict]:
         shapes.append(np.asarray(identity.shape))
         poses.append(torch.as_tensor(identity.exemplar_poses(body).rotations, dtype=torch.float64))
     rotations = torch.cat(poses)  # (N, J, 3, 3)
-    vectors = roma.rotmat_to_rotvec(rotations)
-    vectors[:, 0] = split_root(rotations[:, 0])[1]
+    vectors = pose_vectors(rotations)
     shapes = np.stack(shapes)
     prior = BodyPrior(shapes.mean(0), np.maximum(shapes.std(0), 1e-3), vectors.mean(0).numpy(),
                       np.maximum(vectors.std(0).numpy(), MIN_STD_RAD))

@@ -10,9 +10,13 @@ external estimator left beside it as sidecar files:
 - `NAME.depth.npy`: (H, W) relative depth of any scale and shift; NaN or inf off the
   person (the foreground is optional).
 
-Intrinsics come from the EXIF focal length (FocalLength with FocalPlaneXResolution, or
-FocalLengthIn35mmFilm); without EXIF, a 35 mm-equivalent focal length of
-`DEFAULT_FOCAL_35MM` (a typical phone camera) is assumed.
+Sidecars refer to the photo as displayed: its EXIF orientation applied, as viewers and
+detectors show it. The size and intrinsics are those of the displayed photo too.
+
+Intrinsics come from the EXIF focal length: the 35 mm equivalent (FocalLengthIn35mmFilm)
+where given, as it holds for a resized photo too; else FocalLength with
+FocalPlaneXResolution, which holds only at the sensor's full size. Without EXIF, a 35
+mm-equivalent focal length of `DEFAULT_FOCAL_35MM` (a typical phone camera) is assumed.
 
 Every photo is decoded once, by PIL, and never past `MAX_PHOTO_PIXELS` (checked from
 the header, before anything is allocated): a JPEG larger than the photo network needs is
@@ -40,7 +44,8 @@ MIN_KEYPOINTS = 6  # scored keypoints a photo needs to constrain a pose
 MAX_PHOTO_PIXELS = 2**24  # decoded at most (48 MB as RGB)
 NETWORK_PIXELS = 2**22  # the photo network's input is a 192 x 144 crop: more is never needed
 # EXIF tags
-_FOCAL_LENGTH, _FOCAL_35MM, _PLANE_X_RES, _PLANE_UNIT = 0x920A, 0xA405, 0xA20E, 0xA210
+_ORIENTATION, _FOCAL_LENGTH, _FOCAL_35MM, _PLANE_X_RES, _PLANE_UNIT = 0x0112, 0x920A, 0xA405, 0xA20E, 0xA210
+_TRANSPOSED = (5, 6, 7, 8)  # orientations that swap width and height
 _UNIT_MM = {2: 25.4, 3: 10.0, 4: 1.0, 5: 0.001}  # inch, cm, mm, um
 
 
@@ -80,12 +85,12 @@ def focal_from_exif(exif, width: int, height: int) -> float | None:
     """Focal length in pixels from EXIF, or None."""
     sub = exif.get_ifd(0x8769) if hasattr(exif, "get_ifd") else {}
     tags = {**dict(exif), **dict(sub)}
-    focal, res, unit = tags.get(_FOCAL_LENGTH), tags.get(_PLANE_X_RES), tags.get(_PLANE_UNIT, 2)
-    if focal and res and unit in _UNIT_MM and float(focal) > 0 and float(res) > 0:
-        return float(focal) * float(res) / _UNIT_MM[unit]
     f35 = tags.get(_FOCAL_35MM)
     if f35 and float(f35) > 0:
         return float(f35) * math.hypot(width, height) / FULL_FRAME_DIAGONAL_MM
+    focal, res, unit = tags.get(_FOCAL_LENGTH), tags.get(_PLANE_X_RES), tags.get(_PLANE_UNIT, 2)
+    if focal and res and unit in _UNIT_MM and float(focal) > 0 and float(res) > 0:
+        return float(focal) * float(res) / _UNIT_MM[unit]
     return None
 
 
@@ -100,13 +105,17 @@ def decode_photo(path: Path, target_pixels: int, max_pixels: int = MAX_PHOTO_PIX
                  ) -> tuple[int, int, float | None, np.ndarray]:
     """The photo's full width, height and EXIF focal length (px), and its pixels (H', W', 3
     uint8 BGR): a larger JPEG reduced to at most `target_pixels` where its decoder can
-    (1/8 scale at most), never more than `max_pixels`."""
-    from PIL import Image, UnidentifiedImageError
+    (1/8 scale at most), never more than `max_pixels`. All as displayed: the EXIF
+    orientation applied."""
+    from PIL import Image, ImageOps, UnidentifiedImageError
 
     try:
         with Image.open(path) as image:
             width, height = image.size
-            focal = focal_from_exif(image.getexif(), width, height)
+            exif = image.getexif()
+            if exif.get(_ORIENTATION) in _TRANSPOSED:
+                width, height = height, width
+            focal = focal_from_exif(exif, width, height)
             if image.format == "JPEG" and width * height > target_pixels:
                 # draft picks the strongest reduction still at least the size asked for: asking for half
                 # the side of `target_pixels` lands between a quarter of it and all of it
@@ -115,7 +124,8 @@ def decode_photo(path: Path, target_pixels: int, max_pixels: int = MAX_PHOTO_PIX
             if image.size[0] * image.size[1] > max_pixels:
                 raise PhotoError(f"{path.name}: {width} x {height} pixels, over the limit of {max_pixels} "
                                  "(only JPEGs can be decoded at a reduced scale)")
-            pixels = np.asarray(image.convert("RGB"))[:, :, ::-1]
+            # transposed after the reduced decode, so never at full size
+            pixels = np.asarray(ImageOps.exif_transpose(image.convert("RGB")))[:, :, ::-1]
     except Image.DecompressionBombError:  # PIL's own, far higher limit, met at its header
         raise PhotoError(f"{path.name}: over the limit of {max_pixels} pixels") from None
     except (UnidentifiedImageError, OSError, SyntaxError) as e:

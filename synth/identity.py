@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from body.identity import IdentityPrior, canonicalize
+from body.identity import NUM_EXEMPLARS, IdentityPrior, canonicalize
 from body.models.anny_model import AnnyBody
 from synth.fingers import add_fingers, flexion_axes
 from synth.grounding import ground_motion, pose_sequence
@@ -19,10 +19,9 @@ from synth.motion import Motion
 from synth.procedural import ProceduralConfig, procedural_motion
 from synth.style import MotionStyle, apply_style
 
-HEIGHT_RANGE_M = (1.45, 2.05)
-# Adult standing height by gender (mean, sd in metres), clipped to HEIGHT_RANGE_M.
+POPULATION_HEIGHT_RANGE_M = (1.45, 2.05)
+# Adult standing height by gender (mean, sd in metres), clipped to POPULATION_HEIGHT_RANGE_M.
 HEIGHT_BY_GENDER = {0.0: (1.76, 0.09), 1.0: (1.63, 0.08)}
-NUM_EXEMPLARS = 10
 STREAM = {"shape": 0, "style": 1, "exemplars": 2, "appearance": 3, "motion": 4, "photo-frames": 5}
 
 
@@ -50,7 +49,7 @@ class SyntheticIdentity:
             proportions=float(rng.uniform(0.1, 0.9)),
         )
         mean, sd = HEIGHT_BY_GENDER[gender]
-        height = float(np.clip(rng.normal(mean, sd), *HEIGHT_RANGE_M))
+        height = float(np.clip(rng.normal(mean, sd), *POPULATION_HEIGHT_RANGE_M))
         shape = body.shape_for_height(height, base)
         return cls(seed, tuple(shape[0].tolist()), height, MotionStyle.random(stream(seed, "style")))
 

@@ -74,8 +74,8 @@ def test_the_tracker_takes_an_enrolled_profile_by_id(photos, tmp_path, capsys):
 
 @pytest.mark.parametrize("problem, message", [
     ("text only", "no photos found"),
-    ("corrupt", "photo-00.jpg: not a readable image"),
-    ("no keypoints", "photo-00.jpg: no keypoints"),
+    ("corrupt", "9 usable photos of 10, at least 10 needed; photo-00.jpg: not a readable image"),
+    ("no keypoints", "9 usable photos of 10, at least 10 needed; photo-00.jpg: no keypoints"),
 ])
 def test_bad_photo_folders_are_refused_and_nothing_is_stored(photos, tmp_path, capsys, problem, message):
     import shutil
@@ -91,6 +91,7 @@ def test_bad_photo_folders_are_refused_and_nothing_is_stored(photos, tmp_path, c
         else:
             (folder / "photo-00.keypoints.json").unlink()
     store = tmp_path / "store"
-    assert enroll_main(["--photos", str(folder), "--height", "1.7", "--store", str(store), "--keypoints", "sidecars"]) == 2
+    argv = ["--photos", str(folder), "--height", "1.7", "--store", str(store), "--keypoints", "sidecars"]
+    assert enroll_main(argv + ["--min-photos", "10"]) == 2  # a bad photo is skipped: refused only below the minimum
     assert message in capsys.readouterr().err
     assert not store.exists() or not any(store.iterdir())

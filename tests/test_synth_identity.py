@@ -5,7 +5,7 @@ import pytest
 
 from body.identity import canonicalize
 from synth.grounding import pose_sequence
-from synth.identity import HEIGHT_RANGE_M, SyntheticIdentity
+from synth.identity import POPULATION_HEIGHT_RANGE_M, SyntheticIdentity
 
 pytestmark = pytest.mark.slow
 
@@ -22,7 +22,7 @@ def test_an_identity_is_reproducible_from_its_seed(anny_body, people):
 
 
 def test_identities_have_adult_heights_both_genders_and_their_exact_height(anny_body, people):
-    assert all(HEIGHT_RANGE_M[0] <= p.height_m <= HEIGHT_RANGE_M[1] for p in people)
+    assert all(POPULATION_HEIGHT_RANGE_M[0] <= p.height_m <= POPULATION_HEIGHT_RANGE_M[1] for p in people)
     assert {p.shape[0] for p in people} == {0.0, 1.0}
     for p in people[:3]:
         assert float(anny_body.standing_height(p.shape_tensor())) == pytest.approx(p.height_m, abs=1e-3)
