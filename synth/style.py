@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+import roma
+import torch
 from scipy.spatial.transform import Rotation
 
 from synth.motion import Motion
@@ -106,10 +108,14 @@ def retime(motion: Motion, tempo: float) -> Motion:
 
 
 def _scale_about_mean(rotations: np.ndarray, scale: float) -> np.ndarray:
-    """(T, 3, 3) rotations pushed away from (scale > 1) or towards their mean."""
-    r = Rotation.from_matrix(rotations)
-    mean = r.mean()
-    return (mean * Rotation.from_rotvec(scale * (mean.inv() * r).as_rotvec())).as_matrix()
+    """(T, K, 3, 3) rotations of K bones, each pushed away from (scale > 1) or towards
+    its mean over time (the chordal mean of `Rotation.mean`, for all bones in one batch)."""
+    r = torch.as_tensor(rotations)
+    q = roma.rotmat_to_unitquat(r)  # (T, K, 4)
+    mean_q = torch.linalg.eigh(torch.einsum("tki,tkj->kij", q, q)).eigenvectors[..., -1]  # (K, 4)
+    mean = roma.unitquat_to_rotmat(mean_q)[None]
+    offset = roma.rotmat_to_rotvec(mean.transpose(-1, -2) @ r)
+    return (mean @ roma.rotvec_to_rotmat(scale * offset)).numpy()
 
 
 def apply_style(motion: Motion, style: MotionStyle, joint_names: tuple[str, ...]) -> Motion:
@@ -118,8 +124,8 @@ def apply_style(motion: Motion, style: MotionStyle, joint_names: tuple[str, ...]
     rotations = motion.rotations.copy()
     index = {n: i for i, n in enumerate(joint_names)}
     for bones, scale in ((ARM_BONES, style.arm_swing), (LEG_BONES, style.step)):
-        for bone in bones:
-            rotations[:, index[bone]] = _scale_about_mean(rotations[:, index[bone]], scale)
+        columns = [index[b] for b in bones]
+        rotations[:, columns] = _scale_about_mean(rotations[:, columns], scale)
     for bone, rotvec in _offsets(style).items():
         rotations[:, index[bone]] = Rotation.from_rotvec(rotvec).as_matrix() @ rotations[:, index[bone]]
     return Motion(rotations, motion.translation, motion.fps)
