@@ -29,6 +29,7 @@ from pathlib import Path
 import numpy as np
 
 from synth.mocap import MocapMotion, MotionFileError, check_unit, resample, usable_frames
+from synth.skeleton_geometry import axis_rotations
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 INCH_M = 0.0254
@@ -119,15 +120,7 @@ def _compose(rotations: list[tuple[int, np.ndarray]], T: int) -> np.ndarray:
     """(T, 3, 3): the axis rotations (axis, (T,) radians) applied in the order listed."""
     out = np.broadcast_to(np.eye(3), (T, 3, 3)).copy()
     for axis, angle in rotations:
-        c, s = np.cos(angle), np.sin(angle)
-        i, k = (axis + 1) % 3, (axis + 2) % 3
-        r = np.zeros((len(angle), 3, 3))
-        r[:, axis, axis] = 1.0
-        r[:, i, i] = c
-        r[:, k, k] = c
-        r[:, i, k] = -s
-        r[:, k, i] = s
-        out = r @ out
+        out = axis_rotations(axis, angle) @ out
     return out
 
 

@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 from synth.mocap import UNITS, MocapMotion, MotionFileError, check_unit, resample, usable_frames
+from synth.skeleton_geometry import axis_rotations
 
 _AXES = {"x": 0, "y": 1, "z": 2}
 _CHANNEL = re.compile(r"^([xyz])(position|rotation)$", re.IGNORECASE)
@@ -255,23 +256,9 @@ def _channels_to_transforms(
             if kind == "position":
                 positions[:, j, axis] = data[:, col]
             else:
-                rotations[:, j] = rotations[:, j] @ _axis_rotation(axis, data[:, col])
+                rotations[:, j] = rotations[:, j] @ axis_rotations(axis, np.deg2rad(data[:, col]))
             col += 1
     return rotations, positions
-
-
-def _axis_rotation(axis: int, degrees: np.ndarray) -> np.ndarray:
-    """(T, 3, 3) rotations by `degrees` (T,) about one coordinate axis."""
-    a = np.deg2rad(degrees)
-    c, s = np.cos(a), np.sin(a)
-    i, k = (axis + 1) % 3, (axis + 2) % 3
-    m = np.zeros((len(a), 3, 3))
-    m[:, axis, axis] = 1.0
-    m[:, i, i] = c
-    m[:, k, k] = c
-    m[:, i, k] = -s
-    m[:, k, i] = s
-    return m
 
 
 def _span(skel: _Skeleton) -> float:

@@ -10,6 +10,19 @@ import torch
 from scipy.spatial.transform import Rotation
 
 
+def axis_rotations(axis: int, radians: np.ndarray) -> np.ndarray:
+    """(T, 3, 3) rotations by `radians` (T,) about one coordinate axis (0, 1, 2: x, y, z)."""
+    c, s = np.cos(radians), np.sin(radians)
+    i, k = (axis + 1) % 3, (axis + 2) % 3
+    m = np.zeros((len(radians), 3, 3))
+    m[:, axis, axis] = 1.0
+    m[:, i, i] = c
+    m[:, k, k] = c
+    m[:, i, k] = -s
+    m[:, k, i] = s
+    return m
+
+
 def frame(primary: np.ndarray, lateral: np.ndarray) -> np.ndarray | None:
     """(3, 3) orthonormal columns: lateral (made orthogonal), primary x lateral, primary;
     None when the two directions are (nearly) parallel or either is zero."""
