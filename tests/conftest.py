@@ -36,6 +36,17 @@ def skeleton_sequence():
 
 
 @pytest.fixture(scope="session")
+def keypoint_clip(anny_body, tmp_path_factory):
+    """`rewind synth clip` of identity 100001: 1 s, keypoint level (no images)."""
+    from cli.main import main as rewind_main
+
+    folder = tmp_path_factory.mktemp("clip") / "clip"
+    argv = ["synth", "clip", "--out", str(folder), "--seconds", "1", "--identity-seed", "100001", "--no-render"]
+    assert rewind_main(argv) == 0
+    return folder
+
+
+@pytest.fixture(scope="session")
 def enrolment_photos(anny_body, tmp_path_factory):
     """`rewind synth photos` of identity 100001: 10 photos with their true 2D keypoints
     plus 3 px noise and depth (under a random scale and shift) as sidecars, and gt.json."""

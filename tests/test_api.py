@@ -13,17 +13,13 @@ from api.background import free_port as _free_port
 from api.background import serving
 from api.keys import parse_keys
 from api.settings import Settings
-from cli.main import main as rewind_main
 
 pytestmark = pytest.mark.slow
 
 
-@pytest.fixture(scope="module")
-def clip(tmp_path_factory, anny_body):
-    folder = tmp_path_factory.mktemp("clip") / "clip"
-    assert rewind_main(["synth", "clip", "--out", str(folder), "--seconds", "1", "--identity-seed", "100001",
-                        "--no-render"]) == 0
-    return folder
+@pytest.fixture
+def clip(keypoint_clip):
+    return keypoint_clip
 
 
 @pytest.fixture(scope="module")

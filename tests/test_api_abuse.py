@@ -26,14 +26,9 @@ ALICE, BOB = {"X-API-Key": "alice-key-123"}, {"X-API-Key": "bob-key-4567"}
 TIMEOUT_S = 1.0  # the server's stream timeouts in these tests
 
 
-@pytest.fixture(scope="module")
-def clip(tmp_path_factory, anny_body):
-    from cli.main import main as rewind_main
-
-    folder = tmp_path_factory.mktemp("clip") / "clip"
-    assert rewind_main(["synth", "clip", "--out", str(folder), "--seconds", "1", "--identity-seed", "100001",
-                        "--no-render"]) == 0
-    return folder
+@pytest.fixture
+def clip(keypoint_clip):
+    return keypoint_clip
 
 
 @pytest.fixture(scope="module")
