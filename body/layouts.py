@@ -1,8 +1,9 @@
 """Whole-body keypoint layouts of external estimators, mapped onto the toolkit's 56: what
 enrolment's photo sidecars and a clip's keypoints2d.json read.
 
-Supported: the toolkit's own 56 (`rewind`), COCO 17, COCO-WholeBody 133 and Sapiens
-(Goliath) 308. Each target keypoint is the mean of one or more source keypoints; the
+Supported: the toolkit's own 56 (`rewind`), COCO 17, COCO-WholeBody 133, Sapiens
+(Goliath) 308 and MediaPipe Holistic 75 (BlazePose's 33 body landmarks, then 21 per
+hand, left then right). Each target keypoint is the mean of one or more source keypoints; the
 score of a mean is the smallest of its sources'. Some correspondences are approximate
 (the head is between the ears, the neck between the shoulders for COCO); those carry a
 weight below 1, which the fit multiplies into the score.
@@ -43,6 +44,13 @@ SAPIENS308 = (COCO17[:9] + COCO17[11:] + _FEET + _goliath_hand("right") + _golia
                  "left_acromion", "right_acromion", "neck")
               + tuple(f"face_{k}" for k in range(308 - 70)))
 
+# BlazePose's 33 body landmarks, in its order
+BLAZEPOSE33 = ("nose", "left_eye_inner", "left_eye", "left_eye_outer", "right_eye_inner", "right_eye",
+               "right_eye_outer", "left_ear", "right_ear", "mouth_left", "mouth_right") + COCO17[5:11] + (
+    "left_pinky", "right_pinky", "left_index", "right_index", "left_thumb", "right_thumb") + COCO17[11:] + (
+    "left_heel", "right_heel", "left_foot_index", "right_foot_index")
+MEDIAPIPE_HOLISTIC75 = BLAZEPOSE33 + _hand21("left") + _hand21("right")
+
 
 @dataclass(frozen=True)
 class Layout:
@@ -57,13 +65,24 @@ class Layout:
 
     def to_rewind(self, points: np.ndarray) -> np.ndarray:
         """(..., K, 3) u, v, score in this layout -> (..., 56, 3) in the toolkit's layout."""
-        index = {n: i for i, n in enumerate(self.names)}
         out = np.zeros((*points.shape[:-2], skeleton.NUM_KEYPOINTS, 3))
-        for target, (sources, weight) in self.sources.items():
-            rows = points[..., [index[s] for s in sources], :]
-            out[..., skeleton.INDEX[target], :2] = rows[..., :2].mean(axis=-2)
-            out[..., skeleton.INDEX[target], 2] = weight * rows[..., 2].min(axis=-1)
+        for target, rows, weight in self._rows(points):
+            out[..., target, :2] = rows[..., :2].mean(axis=-2)
+            out[..., target, 2] = weight * rows[..., 2].min(axis=-1)
         return out
+
+    def positions_to_rewind(self, positions: np.ndarray) -> np.ndarray:
+        """(..., K, D) positions in this layout -> (..., 56, D), NaN where the layout has no
+        source."""
+        out = np.full((*positions.shape[:-2], skeleton.NUM_KEYPOINTS, positions.shape[-1]), np.nan)
+        for target, rows, _ in self._rows(positions):
+            out[..., target, :] = rows.mean(axis=-2)
+        return out
+
+    def _rows(self, points: np.ndarray):
+        index = {n: i for i, n in enumerate(self.names)}
+        for target, (sources, weight) in self.sources.items():
+            yield skeleton.INDEX[target], points[..., [index[s] for s in sources], :], weight
 
 
 def _body_sources(neck: tuple[str, ...], neck_weight: float) -> dict:
@@ -74,8 +93,8 @@ def _body_sources(neck: tuple[str, ...], neck_weight: float) -> dict:
     return sources
 
 
-def _with_feet(sources: dict) -> dict:
-    return sources | {f"{s}_toe": ((f"{s}_big_toe", f"{s}_small_toe"), 0.8) for s in ("left", "right")}
+def _with_feet(sources: dict, toe: tuple[str, ...] = ("big_toe", "small_toe")) -> dict:
+    return sources | {f"{s}_toe": (tuple(f"{s}_{t}" for t in toe), 0.8) for s in ("left", "right")}
 
 
 def _with_fingers(sources: dict) -> dict:
@@ -89,6 +108,9 @@ LAYOUTS = {
     "coco_wholebody133": Layout("coco_wholebody133", COCO_WHOLEBODY133,
                                 _with_fingers(_with_feet(_body_sources(("left_shoulder", "right_shoulder"), 0.5)))),
     "sapiens308": Layout("sapiens308", SAPIENS308, _with_fingers(_with_feet(_body_sources(("neck",), 0.8)))),
+    # BlazePose's foot index is the tip of the foot, as the toe keypoint
+    "mediapipe_holistic75": Layout("mediapipe_holistic75", MEDIAPIPE_HOLISTIC75, _with_fingers(_with_feet(
+        _body_sources(("left_shoulder", "right_shoulder"), 0.5), ("foot_index",)))),
 }
 _BY_SIZE = {layout.size: layout for layout in LAYOUTS.values()}
 

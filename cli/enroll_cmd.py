@@ -7,6 +7,7 @@ import sys
 
 from cli.common import CommandError, add_body_model_flags, print_json, run_guarded
 from enroll import MIN_PHOTOS
+from enroll.photos import KEYPOINT_SOURCES
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -14,16 +15,18 @@ def build_parser() -> argparse.ArgumentParser:
         prog="enroll",
         description=(
             "Enrol a person for identity-conditioned tracking. Fits one body shape and one pose per "
-            "photo to the person's 2D whole-body keypoints and relative depth, constrained by the given "
-            "height, and keeps 10 exemplar poses together with height, shape and bone lengths as a "
-            "profile in the profile store. Give 10 or more full-body photos in varied natural poses "
-            "(with more, the 10 most different poses are kept; with fewer, all of them). "
-            "Per-photo keypoints and depth come from the shipped photo network (it finds the person, "
-            "their 56 keypoints with scores and their relative depth), or from sidecar files beside "
-            "each photo when there are any: NAME.keypoints.json ([u, v, score] per keypoint, in the "
-            "toolkit's 56 layout, COCO 17, COCO-WholeBody 133 or Sapiens 308) and optionally "
-            "NAME.depth.npy (relative depth, any scale and shift), both of the photo as displayed (its EXIF "
-            "orientation applied). The focal length comes from the photo's EXIF, else a 28 mm-equivalent "
+            "photo to the person's 2D whole-body keypoints, a 3D cue and relative depth, constrained by the "
+            "given height and a pose prior learnt from real motion capture, and keeps 10 exemplar poses "
+            "together with height, shape and bone lengths as a profile in the profile store. Give 10 or "
+            "more full-body photos of one person in varied natural poses (with more, the 10 most different "
+            "poses are kept; with fewer, all of them). "
+            "Per-photo keypoints come from a photo front-end: MediaPipe Holistic where installed (56 "
+            "keypoints with scores, metric 3D landmarks as the 3D cue, the person's mask), else the shipped "
+            "photo network; or from sidecar files beside each photo when there are any: NAME.keypoints.json "
+            "([u, v, score] per keypoint, in the toolkit's 56 layout, COCO 17, COCO-WholeBody 133, Sapiens "
+            "308 or MediaPipe Holistic 75) and optionally NAME.depth.npy (relative depth, larger = farther, "
+            "any scale and shift) or NAME.disparity.npy (larger = nearer), all of the photo as displayed "
+            "(its EXIF orientation applied). The focal length comes from the photo's EXIF, else a 28 mm-equivalent "
             "lens is assumed. A photo that cannot be used (unreadable, no person found) is skipped with a "
             "warning; enrolment fails only when fewer than --min-photos remain. Photos are not kept unless "
             "--keep-photos."
@@ -36,9 +39,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--store", metavar="DIR", help="profile store folder (default: $REWIND_PROFILE_STORE or ./profiles)")
     p.add_argument("--keep-photos", action="store_true", help="store copies of the photos with the profile")
     p.add_argument("--report", metavar="PNG", help="also draw the fitted keypoints over each photo into this image")
-    p.add_argument("--keypoints", choices=("auto", "sidecars", "network"), default="auto",
-                   help="where keypoints and depth come from: sidecar files, the photo network, or (auto, the "
-                        "default) the sidecars of each photo that has them and the network for the others")
+    p.add_argument("--keypoints", choices=KEYPOINT_SOURCES, default="auto",
+                   help="where keypoints come from: sidecar files, a front-end (mediapipe, or the toolkit's "
+                        "photo network), or (auto, the default) the sidecars of each photo that has them and "
+                        "the best installed front-end for the others")
+    p.add_argument("--no-3d-cue", action="store_true",
+                   help="with sidecar keypoints, do not run MediaPipe for its 3D landmarks as the fit's 3D cue")
     p.add_argument("--iterations", type=int, default=3000, help="optimiser iterations of the fit (default 3000)")
     p.add_argument("--min-photos", type=int, default=MIN_PHOTOS, metavar="N",
                    help=f"usable photos needed, after skipping the unusable ones (default {MIN_PHOTOS})")
@@ -67,7 +73,8 @@ def run(args: argparse.Namespace) -> int:
         raise CommandError(f"--photos {e}") from None
     body = load_body_model(args.body_model, args.model_dir)
     result = enrol(photos, args.height, body, replace(FitConfig(), iterations=args.iterations),
-                   progress=not args.json, keypoints=args.keypoints, min_photos=args.min_photos)
+                   progress=not args.json, keypoints=args.keypoints, min_photos=args.min_photos,
+                   cue=not args.no_3d_cue)
     if args.report:
         from enroll.report import draw_report
 

@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import json
 import tempfile
 from pathlib import Path
 
@@ -38,8 +39,18 @@ def main() -> None:
         capture = cv2.VideoCapture(str(video))
         capture.set(cv2.CAP_PROP_POS_FRAMES, 90)
         ok, image = capture.read()
+        # `enroll --report` from the photos alone (no sidecars: the default front-end), first 5 photos
+        from cli.enroll_cmd import main as enroll
+
+        first = Path(tmp) / "first"
+        first.mkdir()
+        for k in range(5):
+            (first / f"photo-0{k}.jpg").write_bytes((photos / f"photo-0{k}.jpg").read_bytes())
+        height = json.loads((photos / "gt.json").read_text())["identity"]["height_m"]
+        enroll(["--photos", str(first), "--height", f"{height:.3f}", "--store", str(Path(tmp) / "store"), "--iterations", "500",
+                "--report", str(HERE / "enrolment_report.jpg")])
         cv2.imwrite(str(HERE / "tracking.jpg"), image, [cv2.IMWRITE_JPEG_QUALITY, 85])
-    print(f"wrote {HERE}/stereo_pair.jpg, enrolment_photo.jpg and tracking.jpg")
+    print(f"wrote {HERE}/stereo_pair.jpg, enrolment_photo.jpg, tracking.jpg and enrolment_report.jpg")
 
 
 if __name__ == "__main__":

@@ -41,13 +41,14 @@ def check_height(height_m: float) -> None:
         raise EnrolmentError(f"height {height_m} m: expected a standing height in metres between {lo} and {hi}")
 
 
-def load_usable(paths: list[Path], keypoints: str, min_photos: int) -> tuple[list[Photo], list[str]]:
+def load_usable(paths: list[Path], keypoints: str, min_photos: int, cue: bool = True
+                ) -> tuple[list[Photo], list[str]]:
     """The photos enrolment can use, and why each other one is skipped (a message naming
     its file); EnrolmentError when fewer than `min_photos` remain."""
     loaded, skipped = [], []
     for path in paths:
         try:
-            loaded.append(load_photo(path, keypoints))
+            loaded.append(load_photo(path, keypoints, cue))
         except PhotoError as e:
             # named by the photo, also where a sidecar of it is what is wrong
             message = str(e) if str(e).startswith(f"{path.name}:") else f"{path.name}: {e}"
@@ -60,10 +61,11 @@ def load_usable(paths: list[Path], keypoints: str, min_photos: int) -> tuple[lis
 
 
 def enrol(photos: str | Path | list[Path], height_m: float, body=None, config: FitConfig = FitConfig(),
-          progress: bool = True, keypoints: str = "auto", min_photos: int = MIN_PHOTOS) -> Enrolment:
+          progress: bool = True, keypoints: str = "auto", min_photos: int = MIN_PHOTOS,
+          cue: bool = True) -> Enrolment:
     """Fit the person of `photos` (a folder or a list of image files) of the given height;
-    nothing is written anywhere. `keypoints`: where each photo's keypoints come from
-    (see `enroll.photos.load_photo`)."""
+    nothing is written anywhere. `keypoints`, `cue`: where each photo's keypoints and 3D
+    cue come from (see `enroll.photos.load_photo`)."""
     from body.models import load_body_model
 
     check_height(height_m)
@@ -72,7 +74,7 @@ def enrol(photos: str | Path | list[Path], height_m: float, body=None, config: F
     paths = photo_files(photos) if isinstance(photos, (str, Path)) else list(photos)
     if not paths:
         raise EnrolmentError("no photos given")
-    loaded, skipped = load_usable(paths, keypoints, min_photos)
+    loaded, skipped = load_usable(paths, keypoints, min_photos, cue)
     body = body or load_body_model("anny")
     start = time.perf_counter()
     try:
@@ -104,6 +106,7 @@ def enrol(photos: str | Path | list[Path], height_m: float, body=None, config: F
         "height_m": height_m,
         "focal_length_from": sorted({p.focal_source for p in loaded}),
         "photos_with_depth": sum(p.depth is not None for p in loaded),
+        "photos_with_3d_cue": sum(p.landmarks3d is not None for p in loaded),
         "keypoints_from": sorted({p.keypoint_source for p in loaded}),
         "seconds": round(seconds, 2),
         "warnings": warnings,

@@ -16,6 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from enroll.frontends import NoPersonError
 from vision import crops
 from vision.checkpoint import load_checkpoint
 from vision.inference import Detector
@@ -27,10 +28,6 @@ MIN_MASK_SHARE = 0.01  # a person mask smaller than this share of the photo give
 BOX_MARGIN = 1.25
 MIN_BOX_KEYPOINTS = 4
 REFINEMENTS = 2
-
-
-class NoPersonError(ValueError):
-    """The network found no person in the photo."""
 
 
 class PhotoFrontEnd:

@@ -1,14 +1,23 @@
 """Reading one person's enrolment photos: the image (to check it and learn its size and
-focal length), and per photo the 2D keypoints and optional relative depth that an
-external estimator left beside it as sidecar files:
+focal length), and per photo the 2D keypoints, a 3D cue and relative depth, from a photo
+front-end (`enroll.frontends`) or from sidecar files an external estimator left beside
+it:
 
 - `NAME.keypoints.json`: `{"keypoints": [[u, v, score], ...]}` (or a flat list of 3K
   numbers) in any layout of `body.layouts`, detected from the count or given as
   `"layout"`; a list of people under `"people"` (the largest is used); or a COCO(-
   WholeBody) annotation with `keypoints`, `foot_kpts`, `face_kpts`, `lefthand_kpts`,
   `righthand_kpts`.
-- `NAME.depth.npy`: (H, W) relative depth of any scale and shift; NaN or inf off the
-  person (the foreground is optional).
+- `NAME.depth.npy`: (H, W) relative depth of any scale and shift, larger = farther; NaN
+  or inf off the person (the foreground is optional).
+- `NAME.disparity.npy`: the same as a disparity or inverse depth (larger = nearer, as
+  monocular depth networks such as MiDaS give): read as its negative, which over the
+  small depth range of a body is an affine relative depth. A depth map is never guessed
+  to be a disparity, as a wrong guess would turn the body front to back.
+
+With sidecar keypoints and no depth sidecar, the MediaPipe front-end (where installed)
+still gives its 3D landmarks as the fit's 3D cue, when the person it finds is the
+sidecar's (their keypoints agree within `CUE_AGREEMENT` of the person's size).
 
 Sidecars refer to the photo as displayed: its EXIF orientation applied, as viewers and
 detectors show it. The size and intrinsics are those of the displayed photo too.
@@ -39,7 +48,8 @@ from body.layouts import LayoutError, detect_layout
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".webp")
 DEFAULT_FOCAL_35MM = 28.0
-KEYPOINT_SOURCES = ("auto", "sidecars", "network")
+KEYPOINT_SOURCES = ("auto", "sidecars", "mediapipe", "network")
+CUE_AGREEMENT = 0.15  # median keypoint distance, as a share of the person box's longer side
 MIN_KEYPOINTS = 6  # scored keypoints a photo needs to constrain a pose
 MAX_PHOTO_PIXELS = 2**24  # decoded at most (48 MB as RGB)
 NETWORK_PIXELS = 2**22  # the photo network's input is a 192 x 144 crop: more is never needed
@@ -62,7 +72,9 @@ class Photo:
     focal_source: str  # "exif" or "default"
     keypoints: np.ndarray  # (56, 3) u, v (pixels), score in [0, 1]
     depth: np.ndarray | None  # (H, W) float32, NaN where unknown
-    keypoint_source: str = "sidecar"  # or "network"
+    keypoint_source: str = "sidecar"  # or the front-end's name
+    landmarks3d: np.ndarray | None = None  # (56, 3) the 3D cue, camera axes, NaN where unknown
+    mask: np.ndarray | None = None  # (H, W) bool, the person
 
     @property
     def intrinsics(self) -> tuple[float, float, float, float]:
@@ -176,7 +188,8 @@ def read_keypoints(path: Path) -> np.ndarray:
     return keypoints
 
 
-def read_depth(path: Path, width: int, height: int) -> np.ndarray:
+def read_depth(path: Path, width: int, height: int, disparity: bool = False) -> np.ndarray:
+    """(H, W) float32 relative depth (larger = farther), NaN where unknown."""
     try:
         depth = np.load(path, allow_pickle=False)
     except (OSError, ValueError) as e:
@@ -187,47 +200,85 @@ def read_depth(path: Path, width: int, height: int) -> np.ndarray:
     depth[~np.isfinite(depth)] = np.nan
     if np.isnan(depth).all() or np.nanstd(depth) == 0:
         raise PhotoError(f"{path.name}: depth map has no usable values")
-    return depth
+    return -depth if disparity else depth
 
 
-def load_photo(path: str | Path, keypoints: str = "auto") -> Photo:
-    """One photo with its keypoints and depth; PhotoError naming the file when it cannot
-    be used. `keypoints`: "sidecars" reads them from the files beside it, "network" from
-    the photo network (`enroll.photo_frontend`), "auto" the sidecars when there are
-    any, else the network."""
+def load_photo(path: str | Path, keypoints: str = "auto", cue: bool = True) -> Photo:
+    """One photo with its keypoints, 3D cue and depth; PhotoError naming the file when it
+    cannot be used. `keypoints`: "sidecars" reads them from the files beside it,
+    "mediapipe" or "network" runs that front-end, "auto" reads the sidecars when there
+    are any, else runs the best front-end installed. `cue`: take a 3D cue from MediaPipe
+    for sidecar keypoints too (see the module's docstring)."""
+    from enroll import frontends
+
     if keypoints not in KEYPOINT_SOURCES:
         raise ValueError(f"keypoints {keypoints!r}: expected one of {', '.join(KEYPOINT_SOURCES)}")
+    if keypoints in frontends.PREFERENCE and not frontends.available(keypoints):
+        raise ValueError(f"the {keypoints} front-end is not installed (see the README's set-up)")
     path = Path(path)
     stem = path.with_suffix("")
     keypoint_file = stem.with_name(stem.name + ".keypoints.json")
-    depth_file = stem.with_name(stem.name + ".depth.npy")
-    if keypoints == "network" or (keypoints == "auto" and not keypoint_file.is_file()):
+    depth_files = [stem.with_name(stem.name + suffix) for suffix in (".depth.npy", ".disparity.npy")]
+    if keypoints == "sidecars" and not keypoint_file.is_file():
+        raise PhotoError(f"{path.name}: no keypoints; put {keypoint_file.name} beside it (2D whole-body keypoints "
+                         f"from a pose estimator, see `enroll --help`)")
+    use_sidecars = keypoints == "sidecars" or (keypoints == "auto" and keypoint_file.is_file())
+    if use_sidecars:
+        width, height, focal = read_image_info(path)
+        points = read_keypoints(keypoint_file)
+        both = [f for f in depth_files if f.is_file()]
+        if len(both) > 1:
+            raise PhotoError(f"{path.name}: both {both[0].name} and {both[1].name} given; keep one")
+        depth = read_depth(both[0], width, height, disparity=both[0] is depth_files[1]) if both else None
+        estimate = None
+        if cue and depth is None and frontends.available("mediapipe"):
+            estimate = _cue_for(path, points, width)
+        source = "sidecar"
+    else:
+        front_end = frontends.best_available() if keypoints == "auto" else keypoints
         full_width, _, focal, pixels = decode_photo(path, NETWORK_PIXELS)
         # a reduced decode is the photo the fit sees: its size and focal length, scaled
         width, height, focal = pixels.shape[1], pixels.shape[0], focal and focal * pixels.shape[1] / full_width
-        points, depth = _estimate(path, pixels)
-        source = "network"
-    elif not keypoint_file.is_file():
-        raise PhotoError(f"{path.name}: no keypoints; put {keypoint_file.name} beside it (2D whole-body keypoints "
-                         f"from a pose estimator, see `enroll --help`)")
-    else:
-        width, height, focal = read_image_info(path)
-        points = read_keypoints(keypoint_file)
-        depth = read_depth(depth_file, width, height) if depth_file.is_file() else None
-        source = "sidecar"
+        estimate = _estimate(path, front_end, pixels, focal or _default_focal(width, height))
+        points, depth, source = estimate.keypoints, estimate.depth, front_end
     focal_source = "exif" if focal else "default"
-    focal = focal or DEFAULT_FOCAL_35MM * math.hypot(width, height) / FULL_FRAME_DIAGONAL_MM
-    return Photo(path, width, height, focal, focal_source, points, depth, source)
+    focal = focal or _default_focal(width, height)
+    landmarks3d = None if estimate is None else estimate.landmarks3d
+    mask = None if estimate is None or use_sidecars else estimate.mask  # a sidecar photo's own size may differ
+    return Photo(path, width, height, focal, focal_source, points, depth, source, landmarks3d, mask)
 
 
-def _estimate(path: Path, image: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
-    from enroll.photo_frontend import NoPersonError, PhotoFrontEnd
+def _default_focal(width: int, height: int) -> float:
+    return DEFAULT_FOCAL_35MM * math.hypot(width, height) / FULL_FRAME_DIAGONAL_MM
+
+
+def _estimate(path: Path, front_end: str, image: np.ndarray, focal_px: float):
+    from enroll.frontends import NoPersonError, estimate
 
     try:
-        points, depth = PhotoFrontEnd.load().estimate(image)
+        found = estimate(front_end, image, focal_px)
     except NoPersonError as e:
         raise PhotoError(f"{path.name}: {e}") from None
-    if (points[:, 2] > 0).sum() < MIN_KEYPOINTS:
-        raise PhotoError(f"{path.name}: the photo network found fewer than {MIN_KEYPOINTS} keypoints; "
+    if (found.keypoints[:, 2] > 0).sum() < MIN_KEYPOINTS:
+        raise PhotoError(f"{path.name}: the {front_end} front-end found fewer than {MIN_KEYPOINTS} keypoints; "
                          "no person to fit")
-    return points, depth
+    return found
+
+
+def _cue_for(path: Path, points: np.ndarray, full_width: int):
+    """MediaPipe's estimate for a photo with sidecar keypoints `points` (56, 3), when its
+    person is the sidecar's; else None."""
+    from enroll.frontends import NoPersonError, estimate
+
+    _, _, focal, pixels = decode_photo(path, NETWORK_PIXELS)
+    s = pixels.shape[1] / full_width
+    try:
+        found = estimate("mediapipe", pixels, focal * s if focal else _default_focal(*pixels.shape[1::-1]))
+    except NoPersonError:
+        return None
+    both = (points[:, 2] > 0) & (found.keypoints[:, 2] > 0)
+    scored = points[points[:, 2] > 0, :2]
+    if both.sum() < MIN_KEYPOINTS:
+        return None
+    distance = np.median(np.linalg.norm(found.keypoints[both, :2] / s - points[both, :2], axis=1))
+    return found if distance <= CUE_AGREEMENT * np.ptp(scored, axis=0).max() else None

@@ -1,5 +1,6 @@
 """The enrolment report: every photo with the fitted body's keypoints drawn over it
-(green skeleton) beside the keypoints it was fitted to (red dots)."""
+(green skeleton) beside the keypoints it was fitted to (red dots), and the outline of
+the person's mask where the front-end gave one (yellow)."""
 
 from __future__ import annotations
 
@@ -18,10 +19,15 @@ def draw_report(photos, projected: np.ndarray, path: str | Path, columns: int = 
     """photos: enroll.photos.Photo list; projected (N, 56, 2) fitted keypoints in pixels."""
     tiles = []
     for photo, fitted in zip(photos, np.asarray(projected)):
-        image = cv2.imread(str(photo.path))
-        scale = THUMB_HEIGHT / image.shape[0]
-        image = cv2.resize(image, (round(image.shape[1] * scale), THUMB_HEIGHT), interpolation=cv2.INTER_AREA)
+        image = cv2.imread(str(photo.path))  # as displayed: cv2 applies the EXIF orientation
+        width = round(image.shape[1] * THUMB_HEIGHT / image.shape[0])
+        image = cv2.resize(image, (width, THUMB_HEIGHT), interpolation=cv2.INTER_AREA)
+        scale = THUMB_HEIGHT / photo.height  # the fit's pixels may be those of a reduced decode
         fitted = fitted * scale
+        if photo.mask is not None:
+            mask = cv2.resize(photo.mask.astype(np.uint8), (width, THUMB_HEIGHT), interpolation=cv2.INTER_NEAREST)
+            outline, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
+            cv2.drawContours(image, outline, -1, (40, 220, 230), 1, cv2.LINE_AA)
         for a, b in skeleton.GRAPH_EDGES:
             cv2.line(image, tuple(np.round(fitted[a]).astype(int)), tuple(np.round(fitted[b]).astype(int)),
                      (60, 220, 60), 1, cv2.LINE_AA)

@@ -7,11 +7,13 @@ import shutil
 import cv2
 import numpy as np
 import pytest
+import torch
 
 from body import skeleton
 from body.keypoint_file import load_keypoints
 from cli.enroll_cmd import main as enroll_main
 from cli.main import main as rewind_main
+from enroll import frontends
 from body.clip import load_clip
 from tests.conftest import REPO
 
@@ -87,22 +89,26 @@ def bare_photos(tmp_path_factory, anny_body):
     return folder
 
 
-def test_the_photo_network_feeds_a_complete_enrolment_without_sidecars(bare_photos, anny_body):
+@pytest.mark.skipif(not frontends.available("mediapipe"), reason="mediapipe is not installed")
+def test_the_default_front_end_feeds_a_complete_enrolment_without_sidecars(bare_photos, anny_body):
     from dataclasses import replace
 
-    from body.identity import IdentityPrior
+    from body.geometry import procrustes_align
+    from body.identity import IdentityPrior, canonicalize
     from enroll.enrol import enrol
     from enroll.evaluation import score
     from enroll.fit import FitConfig
 
     truth = IdentityPrior.from_dict(json.loads((bare_photos / "gt.json").read_text())["identity"])
     result = enrol(bare_photos, truth.height_m, anny_body, replace(FitConfig(), iterations=800), progress=False)
-    assert result.summary["keypoints_from"] == ["network"] and result.identity.num_exemplars == 10
+    assert result.summary["keypoints_from"] == ["mediapipe"] and result.identity.num_exemplars == 10
+    assert result.summary["photos_with_3d_cue"] == 10
     scores = score(result, truth)
-    # from keypoint sidecars the same fit reaches about 30 mm; the photo network's body
-    # keypoints are its weak part (benchmarks/results/photo_frontend.md), so this bound
-    # says the poses follow the photos, not that they are as good
-    assert scores["height_error_mm"] < 10 and scores["exemplar_pa_mpjpe_body_mm"] < 100.0, scores
+    # a fit that ignored the photos would score as the rest pose does
+    rest = canonicalize(anny_body.rest_keypoints(torch.as_tensor([truth.shape]))[0].double())[None, :16]
+    true = torch.as_tensor(truth.exemplars)[:, :16]
+    rest_error = float((procrustes_align(rest.expand_as(true), true) - true).norm(dim=-1).mean() * 1000)
+    assert scores["exemplar_pa_mpjpe_body_mm"] < min(50.0, 0.6 * rest_error), (scores, rest_error)
 
 
 def test_the_photo_network_places_keypoints_on_the_person(bare_photos):
