@@ -67,6 +67,9 @@ class IdentitySummary(BaseModel):
     seconds: float | None = None
     warnings: list[str] = Field(default_factory=list)
     skipped_photos: list[str] = Field(default_factory=list, description="each photo left out, and why")
+    keypoints_from: list[str] = Field(default_factory=list,
+                                      description="where the keypoints came from: sidecar, mediapipe or network")
+    photos_with_3d_cue: int = 0
 
 
 class Identity(IdentitySummary):
@@ -94,7 +97,8 @@ def _summary(profile, full: bool = False) -> dict:
     out = {"id": profile.id, "name": profile.name, "created": profile.created, "height_m": profile.identity.height_m,
            "num_exemplars": profile.identity.num_exemplars, "mean_residual_px": s.get("mean_residual_px"),
            "fitted_height_m": s.get("fitted_height_m"), "seconds": s.get("seconds"), "warnings": s.get("warnings", []),
-           "skipped_photos": s.get("skipped_photos", [])}
+           "skipped_photos": s.get("skipped_photos", []), "keypoints_from": s.get("keypoints_from", []),
+           "photos_with_3d_cue": s.get("photos_with_3d_cue", 0)}
     return {**out, "identity": profile.identity.to_dict()} if full else out
 
 

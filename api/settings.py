@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from api.keys import ApiKey, parse_keys
+from enroll.fit import FitConfig
 from enroll.photos import MAX_PHOTO_PIXELS
 
 
@@ -31,7 +32,7 @@ class Settings:
     max_stream_frames: int = 108_000  # one hour at 30 fps
     max_stream_message_bytes: int = 64 * 2**10
     retry_after_s: int = 5
-    enrol_iterations: int = 3000
+    enrol_iterations: int = FitConfig.iterations
 
     @classmethod
     def from_env(cls, **overrides) -> Settings:

@@ -7,6 +7,7 @@ import sys
 
 from cli.common import CommandError, add_body_model_flags, print_json, run_guarded
 from enroll import MIN_PHOTOS
+from enroll.fit import FitConfig
 from enroll.photos import KEYPOINT_SOURCES
 
 
@@ -45,7 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "the best installed front-end for the others")
     p.add_argument("--no-3d-cue", action="store_true",
                    help="with sidecar keypoints, do not run MediaPipe for its 3D landmarks as the fit's 3D cue")
-    p.add_argument("--iterations", type=int, default=3000, help="optimiser iterations of the fit (default 3000)")
+    p.add_argument("--iterations", type=int, default=FitConfig.iterations,
+                   help=f"optimiser iterations of the fit after its starting headings (default {FitConfig.iterations})")
     p.add_argument("--min-photos", type=int, default=MIN_PHOTOS, metavar="N",
                    help=f"usable photos needed, after skipping the unusable ones (default {MIN_PHOTOS})")
     p.add_argument("--json", action="store_true", help="print one JSON object describing the new profile")

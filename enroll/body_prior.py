@@ -8,8 +8,10 @@ enroll.body_prior`, which needs the motion capture of `../shared/data`):
   retargeted onto Anny. In keypoint space because retargeting reproduces a limb's
   direction exactly, while the twist of a bone about its own axis is arbitrary in it.
 - **Rotations**: per joint a mean rotation vector and spread: the fingers' from the
-  ManipNet hand capture, every other joint the rest pose with a loose spread (it only
-  holds twists and the joints the keypoints do not see).
+  ManipNet hand capture; every other joint's mean is the rest pose, with a loose spread
+  (`BODY_STD_RAD`) about each axis the joint turns about and its small spread in the
+  synthetic world's joint model about the others (a knee bends about one axis): it holds
+  the twists and the axes no keypoint shows, while the posture mixture holds the pose.
 Shapes: the mean and spread of the synthetic training identities' Anny shapes.
 
 Other body models get a generic prior: the rest pose with a fixed spread per joint and
@@ -40,7 +42,8 @@ from body.identity import canonicalize
 PRIOR_DIR = Path(__file__).resolve().parent / "priors"
 MIN_STD_RAD = 0.02  # joints that never move in the data stay (almost) fixed
 GENERIC_STD_RAD = 0.4
-BODY_STD_RAD = 0.6  # the rotation spread of the body joints, whose posture the mixture holds
+BODY_STD_RAD = 0.6  # the rotation spread about a body joint's axes of motion (the mixture holds the posture)
+MOVING_AXIS_RAD = math.radians(5.0)  # an axis a joint turns about: a wider spread in the joint model
 POSTURE_COMPONENTS = 8
 # segments whose directions describe a posture: the bones, the shoulder girdle, the torso sides
 POSTURE_SEGMENTS = skeleton.BODY_BONES + tuple(
@@ -183,12 +186,15 @@ def measure(data: Path, seeds: list[int], body_every: int, frame_step: int) -> t
     body = load_body_model("anny")
     identities = [SyntheticIdentity.from_seed(seed, body) for seed in seeds]
     shapes = np.stack([np.asarray(identity.shape) for identity in identities])
+    joint_model = pose_vectors(torch.cat([torch.as_tensor(identity.exemplar_poses(body).rotations,
+                                                          dtype=torch.float64)
+                                          for identity in progress_bar(identities, desc="joint model")]))
     files = sorted((data / "mocap" / "bandai_namco_1").glob("*.bvh.gz"))
     files += sorted((data / "mocap" / "bandai_namco_2").glob("*.bvh.gz"))[::body_every]
     hands = sorted((data / "mocap" / "manipnet_hands").glob("*.bvh.gz"))
     if not files or not hands:
         raise FileNotFoundError(f"{data}: expected mocap/bandai_namco_1, bandai_namco_2 and manipnet_hands")
-    features, body_poses, finger_poses = [], [], []
+    features, finger_poses = [], []
     for k, path in enumerate(progress_bar(files, desc="body capture")):
         source = read_motion(path)
         shape = identities[k % len(identities)].shape_tensor()
@@ -197,7 +203,6 @@ def measure(data: Path, seeds: list[int], body_every: int, frame_step: int) -> t
         with torch.no_grad():
             keypoints = body(shape.expand(len(rotations), -1), rotations, with_vertices=False).keypoints
         features.append(posture_features(keypoints.double()).numpy())
-        body_poses.append(rotations.double())
     rest = Motion(np.tile(np.eye(3), (1000, body.num_joints, 1, 1)), np.zeros((1000, 3)))
     for k, path in enumerate(progress_bar(hands, desc="hand capture")):
         source = read_motion(path)
@@ -207,11 +212,12 @@ def measure(data: Path, seeds: list[int], body_every: int, frame_step: int) -> t
     features = np.concatenate(features)
     finger_vectors = pose_vectors(torch.cat(finger_poses))
     mean, std = _pose_stats(finger_vectors)
-    # the body's rotations: the rest pose, loosely (the posture mixture holds the body)
-    body_moves = pose_vectors(torch.cat(body_poses)).std(0).numpy().max(axis=1) > MIN_STD_RAD
+    # the body's rotations: the rest pose, loosely about the axes each joint turns about
+    spread = np.maximum(joint_model.std(0).numpy(), MIN_STD_RAD)
     fingers = np.array([name.startswith("finger") for name in body.joint_names])
     mean[~fingers] = 0.0
-    std[~fingers] = np.where(body_moves[~fingers], BODY_STD_RAD, MIN_STD_RAD)[:, None]
+    std[~fingers] = np.where(spread[~fingers] > MOVING_AXIS_RAD, BODY_STD_RAD, spread[~fingers])
+    std[0] = BODY_STD_RAD  # the root's tilt: people lean, bend and sit
     prior = BodyPrior(shapes.mean(0), np.maximum(shapes.std(0), 1e-3), mean, std, fit_mixture(features))
     return prior, {"identity_seeds": [min(seeds), max(seeds)], "body_files": len(files), "hand_files": len(hands),
                    "body_poses": len(features), "hand_poses": len(finger_vectors),

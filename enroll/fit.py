@@ -2,7 +2,7 @@
 pose, orientation and camera placement, from 2D keypoints, a 3D cue, relative depth, the
 regulariser and the given height (paper Sec. 3.4, with a 3D-cue and a posture term):
 
-    L_opt = L_2D + w_3d L_3D + 100 L_depth + 300 L_reg + w_posture L_posture + 1 L_height
+    L_opt = L_2D + 1 L_3D + 100 L_depth + 300 L_reg + 10 L_posture + 1 L_height
 
 Units (ours; they make the paper's weights balance):
 - L_2D: per photo, the score-weighted sum over keypoints of the Geman-McClure robust
@@ -53,11 +53,11 @@ _LEVEL = torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 @dataclass(frozen=True)
 class FitConfig:
-    iterations: int = 3000
+    iterations: int = 1000  # after the starts; 10 photos enrol in about a minute on 2 cores
     learning_rate: float = 5e-3
     lr_decay: float = 0.00023  # per iteration
     w_2d: float = 1.0
-    w_3d: float = 0.3
+    w_3d: float = 1.0
     w_depth: float = 100.0
     w_reg: float = 300.0
     w_posture: float = 10.0

@@ -14,11 +14,14 @@ gives their 2D keypoints with scores and, where it can, a 3D cue and their mask.
 from __future__ import annotations
 
 import importlib.util
+import logging
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
 PREFERENCE = ("mediapipe", "network")
+log = logging.getLogger(__name__)
 
 
 class NoPersonError(ValueError):
@@ -39,8 +42,13 @@ def available(name: str) -> bool:
     return name in PREFERENCE
 
 
+@lru_cache(maxsize=1)
 def best_available() -> str:
-    return next(name for name in PREFERENCE if available(name))
+    name = next(name for name in PREFERENCE if available(name))
+    if name != PREFERENCE[0]:
+        log.warning("MediaPipe is not installed (pip install --no-deps mediapipe==0.10.14): photos without "
+                    "sidecars fall back to the photo network, which is far less accurate on real photos")
+    return name
 
 
 def estimate(name: str, image: np.ndarray, focal_px: float | None = None) -> PhotoEstimate:

@@ -172,12 +172,15 @@ def test_track_reads_the_images_when_no_keypoints_are_given(server):
     assert r.status_code == 422 and "no images (left.mp4/right.mp4" in r.json()["detail"]
 
 
-def test_enrolment_without_keypoint_files_uses_the_photo_network(server, enrolment_photos):
+def test_enrolment_without_keypoint_files_uses_the_default_front_end(server, enrolment_photos):
+    from enroll.frontends import best_available
+
     url, store = server
     files = [("photos", (p.name, p.read_bytes(), "image/jpeg")) for p in sorted(enrolment_photos.glob("photo-*.jpg"))]
     r = httpx.post(f"{url}/identities", files=files, data={"height_m": "1.79"}, timeout=120)
     assert r.status_code == 201, r.text
     assert (store / r.json()["id"] / "profile.json").is_file()
+    assert r.json()["keypoints_from"] == [best_available()]
 
 
 def test_an_unreadable_photo_is_skipped_and_listed_in_the_answer(server, enrolment_photos):
