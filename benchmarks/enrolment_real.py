@@ -108,7 +108,7 @@ def mpi(body, folder: Path, config: FitConfig) -> dict:
     rows = []
     for item in mpi_photos(folder):
         truth = item["joints"][list(LIMBS)]
-        row = {"photo": item["image"], "rest_pose": pa_mpjpe(rest[OURS], truth)}
+        row = {"image": item["image"], "rest_pose": pa_mpjpe(rest[OURS], truth)}
         with tempfile.TemporaryDirectory() as tmp:
             for mode in ("sidecar", "photo"):
                 photos = Path(tmp) / mode

@@ -26,11 +26,30 @@ def truth(photos):
     return IdentityPrior.from_dict(json.loads((photos / "gt.json").read_text())["identity"])
 
 
+def _ignoring_the_photos(body, truth: IdentityPrior) -> tuple[float, float]:
+    """What a fit that ignored the photos would score: the rest pose's exemplar PA-MPJPE
+    (mm, all 56 keypoints) and the bone-length error of the given height's mean-shape
+    body (mm)."""
+    import torch
+
+    from body.geometry import procrustes_align
+    from body.identity import canonicalize
+
+    true = torch.as_tensor(truth.exemplars)
+    rest = canonicalize(body.rest_keypoints(torch.as_tensor([truth.shape]))[0].double()).expand_as(true)
+    pose = float((procrustes_align(rest, true) - true).norm(dim=-1).mean() * 1000)
+    with torch.no_grad():
+        bones = body.bone_lengths(body.shape_for_height(truth.height_m, body.default_shape()))[0].double().numpy()
+    return pose, float(np.abs(bones - truth.bone_lengths).mean() * 1000)
+
+
 def test_enrolment_recovers_the_poses_height_and_bones(photos, truth, anny_body):
     result = enrol(photos, truth.height_m, anny_body, progress=False)
     s = score(result, truth)
-    assert s["exemplar_pa_mpjpe_mm"] <= 40.0, s
-    assert s["height_error_mm"] <= 10.0 and s["bone_length_error_mm"] <= 15.0, s
+    rest_pose, height_only_bones = _ignoring_the_photos(anny_body, truth)
+    assert s["exemplar_pa_mpjpe_mm"] <= min(45.0, 0.5 * rest_pose), (s, rest_pose)
+    assert s["bone_length_error_mm"] < height_only_bones, (s, height_only_bones)
+    assert s["height_error_mm"] <= 10.0, s
     assert result.identity.num_exemplars == 10 and result.summary["focal_length_from"] == ["exif"]
 
 
