@@ -154,10 +154,6 @@ def pose_vectors(rotations: torch.Tensor) -> torch.Tensor:
     return vectors
 
 
-def _pose_stats(vectors: torch.Tensor) -> tuple[np.ndarray, np.ndarray]:
-    return vectors.mean(0).numpy(), np.maximum(vectors.std(0).numpy(), MIN_STD_RAD)
-
-
 def fit_mixture(features: np.ndarray, components: int = POSTURE_COMPONENTS, seed: int = 0) -> PostureMixture:
     """A full-covariance Gaussian mixture over posture features (N, D), by EM."""
     from sklearn.mixture import GaussianMixture
@@ -211,7 +207,7 @@ def measure(data: Path, seeds: list[int], body_every: int, frame_step: int) -> t
         finger_poses.append(torch.as_tensor(spliced.rotations[::frame_step // 4 or 1], dtype=torch.float64))
     features = np.concatenate(features)
     finger_vectors = pose_vectors(torch.cat(finger_poses))
-    mean, std = _pose_stats(finger_vectors)
+    mean, std = finger_vectors.mean(0).numpy(), np.maximum(finger_vectors.std(0).numpy(), MIN_STD_RAD)
     # the body's rotations: the rest pose, loosely about the axes each joint turns about
     spread = np.maximum(joint_model.std(0).numpy(), MIN_STD_RAD)
     fingers = np.array([name.startswith("finger") for name in body.joint_names])
