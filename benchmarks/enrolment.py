@@ -1,8 +1,9 @@
 """Enrolment speed and accuracy on rendered synthetic photo sets.
 
 For each identity: `rewind synth photos` (10 photos, true 2D keypoints + 3 px noise and
-depth under a random scale and shift as sidecars), then the full enrolment fit (3000
-iterations) on this CPU; the seconds of the fit, the exemplar PA-MPJPE against the true
+depth under a random scale and shift as sidecars), then the full enrolment (`FitConfig`'s
+iterations) on this CPU; its seconds (reading the photos, the front-end's detection and
+the fit) and those of the fit alone, the exemplar PA-MPJPE against the true
 poses (all 56 keypoints and the 16 body ones), the fitted height error and the mean
 bone-length error. Identities are test-split identities of the benchmark (seeds from
 200000), never used to tune the fit. With `--keypoints mediapipe` or `network` the
@@ -23,6 +24,7 @@ import argparse
 import json
 import statistics
 import tempfile
+import time
 from pathlib import Path
 
 from dataclasses import replace
@@ -88,9 +90,11 @@ def main(argv: list[str] | None = None) -> int:
             folder = write_photos(body, SyntheticIdentity.from_seed(seed, body), Path(tmp) / "photos",
                                   sidecars=not bare, noise_px=0.0 if bare else args.noise_px)
             truth = IdentityPrior.from_dict(json.loads((folder / "gt.json").read_text())["identity"])
+            start = time.perf_counter()
             result = enrol(folder, truth.height_m, body, FitConfig(), progress=False, keypoints=args.keypoints)
+            seconds = time.perf_counter() - start
             base = baselines(body, truth, sorted(folder.glob("*.jpg"))[0], args.keypoints)
-        row = {"identity_seed": seed, "seconds": result.summary["seconds"],
+        row = {"identity_seed": seed, "seconds": round(seconds, 2), "fit_seconds": result.summary["seconds"],
                **{k: round(v, 2) for k, v in score(result, truth).items()}}
         row["baselines"] = {k: round(v, 2) for k, v in base.items()}
         rows.append(row)

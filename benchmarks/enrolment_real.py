@@ -15,11 +15,20 @@ table, none of which fits anything to the photo's keypoints:
   pulls towards;
 - the front-end's own 3D landmarks (MediaPipe's world landmarks) without a fit.
 
+**What the 3D cue is worth (`cue_study`).** The sidecar fit again, with the cue on the 12
+limb joints and the neck moved from MediaPipe's landmarks (their centre and size matched
+to the truth's, as L_3D does) a share `1 - blend` of the way to the true 3D joints:
+blend 0 fits to the truth, blend 1 to MediaPipe. It shows how the fit's error follows
+the cue's, so what cue the targets need.
+
 **2D (COCO).** Body PCK@0.1 (12 limb joints, threshold a share of the person box's
 longer side) of each front-end on the largest annotated person of each photo of
 `photos/coco`, with the front-end run inside that person's box grown by 20% per side.
 
-    python -m benchmarks.enrolment_real [--data ../shared/data]
+    python -m benchmarks.enrolment_real [--data ../shared/data] [--set NAME=VALUE ...]
+
+`--set` changes one FitConfig value (as `--set w_3d=0.3`) to try it on these photos;
+the report is then only printed unless `--out` is given.
 """
 
 from __future__ import annotations
@@ -42,7 +51,7 @@ from body.geometry import procrustes_align
 from body.models import load_body_model
 from enroll import frontends
 from enroll.enrol import enrol
-from enroll.fit import FitConfig
+from enroll.fit import FitConfig, fit_photos
 
 ROOT = Path(__file__).resolve().parents[1]
 HEIGHT_M = 1.72
@@ -56,6 +65,7 @@ COCO_LIMBS = {name: k for k, name in enumerate(("nose", "left_eye", "right_eye",
     f"{s}_{p}": 5 + 2 * j + (s == "right") for j, p in enumerate(("shoulder", "elbow", "wrist", "hip", "knee",
                                                                   "ankle")) for s in ("left", "right")}
 COCO_MARGIN = 0.2
+CUE_BLENDS = (0.0, 0.25, 0.5, 0.75, 1.0)
 TARGETS = {"sidecar_pa_mpjpe_mm": 65.0, "photo_pa_mpjpe_mm": 85.0, "coco_pck@0.1": 0.7}
 
 
@@ -103,6 +113,32 @@ def _true_sidecar(part: np.ndarray) -> dict:
     return {"layout": "rewind", "keypoints": keypoints.round(2).tolist()}
 
 
+def blended_cue(mediapipe: np.ndarray, truth: np.ndarray, blend: float) -> np.ndarray:
+    """(56, 3) cue with the 12 limb joints and the neck `blend` of the way from the truth
+    (17, 3) to MediaPipe's landmarks (56, 3), the latter's centre and size matched to the
+    truth's; NaN elsewhere."""
+    ours, theirs = OURS + [skeleton.INDEX["neck"]], list(LIMBS) + [1]
+    m, t = mediapipe[ours], truth[theirs]
+    cue = np.full_like(mediapipe, np.nan)
+    if not np.isfinite(m).all():
+        return cue
+    m, centre = m - m.mean(0), t.mean(0)
+    scale = (m * (t - centre)).sum() / (m * m).sum()
+    cue[ours] = t + blend * (scale * m + centre - t)
+    return cue
+
+
+def cue_study(body, photo, truth: np.ndarray, config: FitConfig) -> dict:
+    """blend -> (PA-MPJPE of the cue, of the fit) for one sidecar photo."""
+    out = {}
+    for blend in CUE_BLENDS:
+        cue = blended_cue(photo.landmarks3d, truth, blend)
+        fit = fit_photos(body, [replace(photo, landmarks3d=cue)], HEIGHT_M, config=config, progress=False)
+        out[str(blend)] = {"cue": pa_mpjpe(cue[OURS], truth[list(LIMBS)]),
+                           "fit": pa_mpjpe(fit.keypoints[0].numpy()[OURS], truth[list(LIMBS)])}
+    return out
+
+
 def mpi(body, folder: Path, config: FitConfig) -> dict:
     rest = body.rest_keypoints(body.shape_for_height(HEIGHT_M, body.default_shape()))[0].numpy()
     rows = []
@@ -126,6 +162,8 @@ def mpi(body, folder: Path, config: FitConfig) -> dict:
                 row[mode] = pa_mpjpe(result.fit.keypoints[0].numpy()[OURS], truth)
                 row[f"{mode}_residual_px"] = round(float(result.fit.residual_px[0]), 2)
                 photo = result.photos[0]
+                if mode == "sidecar" and photo.landmarks3d is not None:
+                    row["cue_study"] = cue_study(body, photo, item["joints"], config)
                 if mode == "photo":
                     row["front_end"] = photo.keypoint_source
                     cue = photo.landmarks3d
@@ -134,10 +172,20 @@ def mpi(body, folder: Path, config: FitConfig) -> dict:
                     prior_only = replace(config, w_2d=0.0, w_3d=0.0, w_depth=0.0)
                     mode_fit = enrol(photos, HEIGHT_M, body, prior_only, progress=False, min_photos=1)
                     row["prior_mode_pose"] = pa_mpjpe(mode_fit.fit.keypoints[0].numpy()[OURS], truth)
-        rows.append({k: round(v, 1) if isinstance(v, float) else v for k, v in row.items()})
+        rows.append(_rounded(row))
         print(rows[-1], flush=True)
     columns = ("sidecar", "photo", "front_end_3d", "rest_pose", "prior_mode_pose")
-    return {"photos": rows, "mean": {c: round(statistics.mean(r[c] for r in rows), 1) for c in columns}}
+    studied = [r["cue_study"] for r in rows if "cue_study" in r]
+    study = {blend: {k: round(statistics.mean(s[blend][k] for s in studied), 1) for k in ("cue", "fit")}
+             for blend in studied[0]} if studied else {}
+    return {"photos": rows, "mean": {c: round(statistics.mean(r[c] for r in rows), 1) for c in columns},
+            "cue_study_mean": study, "cue_study_photos": len(studied)}
+
+
+def _rounded(value):
+    if isinstance(value, dict):
+        return {k: _rounded(v) for k, v in value.items()}
+    return round(value, 1) if isinstance(value, float) else value
 
 
 def coco(folder: Path) -> dict:
@@ -180,14 +228,20 @@ def main(argv: list[str] | None = None) -> int:
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--data", default=str(ROOT.parent / "shared" / "data"), help="the real-data folder")
-    p.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "enrolment_real.json"))
+    p.add_argument("--out", help="default: benchmarks/results/enrolment_real.json; with --set, none")
     p.add_argument("--iterations", type=int, default=FitConfig().iterations, help="of each fit")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                   help="another FitConfig value, e.g. --set w_3d=0.3 (repeatable): to try a change")
     args = p.parse_args(argv)
+    overrides = _overrides(args.set)
     data = Path(args.data)
     torch.manual_seed(0)
     body = load_body_model("anny")
-    config = replace(FitConfig(), iterations=args.iterations)
-    report = {"command": f"python -m benchmarks.enrolment_real --iterations {args.iterations}", "code_version": code_version(),
+    config = replace(FitConfig(), iterations=args.iterations, **overrides)
+    out = args.out or (None if args.set else str(ROOT / "benchmarks" / "results" / "enrolment_real.json"))
+    command = " ".join(["python -m benchmarks.enrolment_real", f"--iterations {args.iterations}",
+                        *(f"--set {s}" for s in args.set)])
+    report = {"command": command, "code_version": code_version(),
               "height_m": HEIGHT_M, "fit_config": config.to_dict(), "default_front_end": frontends.best_available(),
               "mpi_inf_3dhp": mpi(body, data / "photos" / "mpi_inf_3dhp", config),
               "coco": coco(data / "photos" / "coco")}
@@ -202,8 +256,20 @@ def main(argv: list[str] | None = None) -> int:
         "met": all(mean[m] <= 0.6 * mean["rest_pose"] for m in ("sidecar", "photo"))}
     report["targets"]["photo beats the front-end's 3D"] = {"met": mean["photo"] < mean["front_end_3d"]}
     print(json.dumps(report["targets"], indent=1))
-    write_report(args.out, report)
+    if out:
+        write_report(out, report)
     return 0
+
+
+def _overrides(pairs: list[str]) -> dict:
+    """["w_3d=0.3", ...] -> FitConfig fields of their defaults' types."""
+    defaults, out = FitConfig().to_dict(), {}
+    for pair in pairs:
+        name, _, value = pair.partition("=")
+        if name not in defaults or not value:
+            raise SystemExit(f"--set {pair}: expected NAME=VALUE with NAME one of {', '.join(defaults)}")
+        out[name] = type(defaults[name])(value)
+    return out
 
 
 if __name__ == "__main__":

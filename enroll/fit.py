@@ -53,7 +53,7 @@ _LEVEL = torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
 
 @dataclass(frozen=True)
 class FitConfig:
-    iterations: int = 1000  # after the starts; 10 photos enrol in about a minute on 2 cores
+    iterations: int = 1000  # after the starts; 10 photos enrol in about 15 s on 2 cores
     learning_rate: float = 5e-3
     lr_decay: float = 0.00023  # per iteration
     w_2d: float = 1.0
