@@ -37,6 +37,27 @@ def time_calls(fn, repeats: int, warmup: int = 0) -> list[float]:
     return times
 
 
+def fit_overrides(pairs: list[str]) -> dict[str, Any]:
+    """`--set NAME=VALUE` pairs (as "w_3d=0.3") -> FitConfig fields, each of its default's
+    type; SystemExit naming the pair when the name or the value does not fit."""
+    from enroll.fit import FitConfig
+
+    defaults, out = FitConfig().to_dict(), {}
+    for pair in pairs:
+        name, _, value = pair.partition("=")
+        if name not in defaults or not value:
+            raise SystemExit(f"--set {pair}: expected NAME=VALUE with NAME one of {', '.join(defaults)}")
+        try:
+            out[name] = type(defaults[name])(value)
+        except ValueError:
+            kind = "an integer" if isinstance(defaults[name], int) else "a number"
+            raise SystemExit(f"--set {pair}: {name} takes {kind}") from None
+    return out
+
+
+SET_HELP = "another FitConfig value, e.g. --set w_3d=0.3 (repeatable): to try a change"
+
+
 def write_report(path: str, report: dict[str, Any]) -> None:
     """The report with the machine it ran on, as JSON."""
     from body.provenance import code_version

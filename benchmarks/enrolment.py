@@ -15,7 +15,10 @@ and the prior's mode pose (the fit with no data terms) for the exemplar PA-MPJPE
 the body of the given height with the mean shape for the bone lengths (the height is an
 input, so its error is no test of the photos).
 
-    python -m benchmarks.enrolment [--identities 5] [--keypoints sidecars|mediapipe|network]
+    python -m benchmarks.enrolment [--identities 5] [--keypoints sidecars|mediapipe|network] [--set NAME=VALUE]
+
+`--set` changes one FitConfig value to try it; the report is then only printed unless
+`--out` is given.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ from dataclasses import replace
 import numpy as np
 import torch
 
-from benchmarks import write_report
+from benchmarks import SET_HELP, fit_overrides, write_report
 from body.geometry import procrustes_align
 from body.identity import IdentityPrior, canonicalize
 from body.models import load_body_model
@@ -50,13 +53,13 @@ def _pa(fitted: torch.Tensor, true: torch.Tensor) -> float:
     return float((procrustes_align(fitted, true) - true).norm(dim=-1).mean() * MM)
 
 
-def baselines(body, truth: IdentityPrior, photo: Path, keypoints: str) -> dict[str, float]:
+def baselines(body, truth: IdentityPrior, photo: Path, keypoints: str, config: FitConfig) -> dict[str, float]:
     """What ignoring the photos scores: the rest pose and the prior's mode pose against
     every true exemplar, and the bones of the given height's mean-shape body."""
     true = torch.as_tensor(truth.exemplars)
     shape = torch.as_tensor([truth.shape], dtype=torch.float32)
     rest = canonicalize(body.rest_keypoints(shape)[0].double()).expand_as(true)
-    prior_only = replace(FitConfig(), w_2d=0.0, w_3d=0.0, w_depth=0.0, iterations=500, starts=1)
+    prior_only = replace(config, w_2d=0.0, w_3d=0.0, w_depth=0.0, iterations=500, starts=1)
     mode = enrol([photo], truth.height_m, body, prior_only, progress=False, min_photos=1, keypoints=keypoints,
                  cue=False)
     mode_pose = canonicalize(mode.fit.keypoints[0].double()).expand_as(true)
@@ -79,10 +82,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--first-seed", type=int, default=200000)
     p.add_argument("--noise-px", type=float, default=3.0)
     p.add_argument("--keypoints", choices=("sidecars", "mediapipe", "network"), default="sidecars")
-    p.add_argument("--out", help="default: benchmarks/results/enrolment.json, or enrolment_FRONTEND.json")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help=SET_HELP)
+    p.add_argument("--out", help="default: benchmarks/results/enrolment.json, or enrolment_FRONTEND.json; "
+                                 "with --set, none")
     args = p.parse_args(argv)
+    config = replace(FitConfig(), **fit_overrides(args.set))
     bare = args.keypoints != "sidecars"
-    out = args.out or f"benchmarks/results/enrolment{'_' + args.keypoints if bare else ''}.json"
+    out = args.out or (None if args.set else f"benchmarks/results/enrolment{'_' + args.keypoints if bare else ''}.json")
     body = load_body_model("anny")
     rows = []
     for seed in range(args.first_seed, args.first_seed + args.identities):
@@ -91,9 +97,9 @@ def main(argv: list[str] | None = None) -> int:
                                   sidecars=not bare, noise_px=0.0 if bare else args.noise_px)
             truth = IdentityPrior.from_dict(json.loads((folder / "gt.json").read_text())["identity"])
             start = time.perf_counter()
-            result = enrol(folder, truth.height_m, body, FitConfig(), progress=False, keypoints=args.keypoints)
+            result = enrol(folder, truth.height_m, body, config, progress=False, keypoints=args.keypoints)
             seconds = time.perf_counter() - start
-            base = baselines(body, truth, sorted(folder.glob("*.jpg"))[0], args.keypoints)
+            base = baselines(body, truth, sorted(folder.glob("*.jpg"))[0], args.keypoints, config)
         row = {"identity_seed": seed, "seconds": round(seconds, 2), "fit_seconds": result.summary["seconds"],
                **{k: round(v, 2) for k, v in score(result, truth).items()}}
         row["baselines"] = {k: round(v, 2) for k, v in base.items()}
@@ -103,8 +109,9 @@ def main(argv: list[str] | None = None) -> int:
                if k not in ("identity_seed", "baselines")}
     report = {
         "command": f"python -m benchmarks.enrolment --identities {args.identities} --first-seed {args.first_seed} "
-                   + (f"--keypoints {args.keypoints}" if bare else f"--noise-px {args.noise_px}"),
-        "photos_per_identity": 10, "fit_config": FitConfig().to_dict(), "torch_threads": torch.get_num_threads(),
+                   + (f"--keypoints {args.keypoints}" if bare else f"--noise-px {args.noise_px}")
+                   + "".join(f" --set {pair}" for pair in args.set),
+        "photos_per_identity": 10, "fit_config": config.to_dict(), "torch_threads": torch.get_num_threads(),
         "mean": summary, "goals": GOALS,
         "meets_goals": {k: summary[k] <= v for k, v in GOALS.items()},
         "identities": rows,
@@ -112,7 +119,8 @@ def main(argv: list[str] | None = None) -> int:
     report["baselines_mean"] = {k: round(statistics.mean(r["baselines"][k] for r in rows), 2)
                                 for k in rows[0]["baselines"]}
     print(json.dumps(report["mean"]), report["meets_goals"])
-    write_report(out, report)
+    if out:
+        write_report(out, report)
     return 0
 
 

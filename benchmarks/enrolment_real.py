@@ -45,7 +45,7 @@ import cv2
 import numpy as np
 import torch
 
-from benchmarks import write_report
+from benchmarks import SET_HELP, fit_overrides, write_report
 from body import skeleton
 from body.geometry import procrustes_align
 from body.models import load_body_model
@@ -224,16 +224,13 @@ def coco(folder: Path) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from body.provenance import code_version
-
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--data", default=str(ROOT.parent / "shared" / "data"), help="the real-data folder")
     p.add_argument("--out", help="default: benchmarks/results/enrolment_real.json; with --set, none")
     p.add_argument("--iterations", type=int, default=FitConfig().iterations, help="of each fit")
-    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
-                   help="another FitConfig value, e.g. --set w_3d=0.3 (repeatable): to try a change")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help=SET_HELP)
     args = p.parse_args(argv)
-    overrides = _overrides(args.set)
+    overrides = fit_overrides(args.set)
     data = Path(args.data)
     torch.manual_seed(0)
     body = load_body_model("anny")
@@ -241,8 +238,8 @@ def main(argv: list[str] | None = None) -> int:
     out = args.out or (None if args.set else str(ROOT / "benchmarks" / "results" / "enrolment_real.json"))
     command = " ".join(["python -m benchmarks.enrolment_real", f"--iterations {args.iterations}",
                         *(f"--set {s}" for s in args.set)])
-    report = {"command": command, "code_version": code_version(),
-              "height_m": HEIGHT_M, "fit_config": config.to_dict(), "default_front_end": frontends.best_available(),
+    report = {"command": command, "height_m": HEIGHT_M, "fit_config": config.to_dict(),
+              "default_front_end": frontends.best_available(),
               "mpi_inf_3dhp": mpi(body, data / "photos" / "mpi_inf_3dhp", config),
               "coco": coco(data / "photos" / "coco")}
     mean = report["mpi_inf_3dhp"]["mean"]
@@ -259,17 +256,6 @@ def main(argv: list[str] | None = None) -> int:
     if out:
         write_report(out, report)
     return 0
-
-
-def _overrides(pairs: list[str]) -> dict:
-    """["w_3d=0.3", ...] -> FitConfig fields of their defaults' types."""
-    defaults, out = FitConfig().to_dict(), {}
-    for pair in pairs:
-        name, _, value = pair.partition("=")
-        if name not in defaults or not value:
-            raise SystemExit(f"--set {pair}: expected NAME=VALUE with NAME one of {', '.join(defaults)}")
-        out[name] = type(defaults[name])(value)
-    return out
 
 
 if __name__ == "__main__":

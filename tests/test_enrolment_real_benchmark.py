@@ -1,10 +1,11 @@
-"""The real-photo enrolment benchmark's helpers: the cue study's blended cue and the
-`--set` overrides."""
+"""The enrolment benchmarks' helpers: the real-photo cue study's blended cue and the
+`--set` overrides of the fit's configuration."""
 
 import numpy as np
 import pytest
 
-from benchmarks.enrolment_real import LIMBS, OURS, _overrides, blended_cue, pa_mpjpe
+from benchmarks import fit_overrides
+from benchmarks.enrolment_real import LIMBS, OURS, blended_cue, pa_mpjpe
 from body import skeleton
 
 
@@ -27,10 +28,12 @@ def test_the_blended_cue_runs_from_the_truth_to_the_front_end_s_landmarks():
     assert np.isnan(blended_cue(mediapipe, truth, 0.5)[skeleton.INDEX["head"]]).all()
 
 
-def test_set_overrides_take_the_field_s_type_and_refuse_unknown_names():
-    assert _overrides(["w_3d=0.3", "starts=8"]) == {"w_3d": 0.3, "starts": 8}
-    assert isinstance(_overrides(["starts=8"])["starts"], int)
+def test_set_overrides_take_the_field_s_type_and_refuse_unknown_names_and_bad_values():
+    assert fit_overrides(["w_3d=0.3", "starts=8"]) == {"w_3d": 0.3, "starts": 8}
+    assert isinstance(fit_overrides(["starts=8"])["starts"], int)
     with pytest.raises(SystemExit, match="w_nothing"):
-        _overrides(["w_nothing=1"])
+        fit_overrides(["w_nothing=1"])
     with pytest.raises(SystemExit, match="expected NAME=VALUE"):
-        _overrides(["w_3d"])
+        fit_overrides(["w_3d"])
+    with pytest.raises(SystemExit, match="starts takes an integer"):
+        fit_overrides(["starts=many"])
