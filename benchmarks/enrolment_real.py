@@ -234,7 +234,7 @@ def main(argv: list[str] | None = None) -> int:
     data = Path(args.data)
     torch.manual_seed(0)
     body = load_body_model("anny")
-    config = replace(FitConfig(), iterations=args.iterations, **overrides)
+    config = replace(FitConfig(), **({"iterations": args.iterations} | overrides))  # --set has the last word
     out = args.out or (None if args.set else str(ROOT / "benchmarks" / "results" / "enrolment_real.json"))
     command = " ".join(["python -m benchmarks.enrolment_real", f"--iterations {args.iterations}",
                         *(f"--set {s}" for s in args.set)])
