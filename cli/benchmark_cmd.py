@@ -10,8 +10,8 @@ from pathlib import Path
 
 from cli.common import CommandError
 
-COLUMNS = ("mpjpe_body", "pa_mpjpe_body", "mpjpe_hand", "pa_mpjpe_hand", "bone_err", "foot_skate")
-HEADERS = ("MPJPE body", "PA-MPJPE body", "MPJPE hand", "PA-MPJPE hand", "Bone Err.", "Foot Skate")
+COLUMNS = ("mpjpe_body", "pa_mpjpe_body", "mpjpe_hand", "pa_mpjpe_hand", "bone_err", "foot_skate", "foot_height_err")
+HEADERS = ("MPJPE body", "PA-MPJPE body", "MPJPE hand", "PA-MPJPE hand", "Bone Err.", "Foot Skate", "Foot Height Err.")
 CHECKPOINTS = Path(__file__).resolve().parents[1] / "tracker" / "checkpoints"
 
 

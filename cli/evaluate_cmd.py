@@ -17,6 +17,7 @@ LABELS = {
     "pa_mpjpe_hand": "PA-MPJPE hand",
     "bone_err": "Bone Err.",
     "foot_skate": "Foot Skate (per frame)",
+    "foot_height_err": "Foot Height Err. (contact)",
 }
 
 
@@ -28,8 +29,10 @@ def add_parser(sub) -> None:
             "Compare a predicted keypoint sequence with its ground truth (both rewind.keypoints/1 files "
             "of equal length) and print MPJPE and PA-MPJPE for body and hands, bone-length error and "
             "foot skate, in millimetres. Hands are measured relative to their wrists; PA- metrics align "
-            "each frame with a similarity transform first. Foot skate counts ankle/toe keypoints below "
-            f"{CONTACT_HEIGHT_M['ankle']} m / {CONTACT_HEIGHT_M['toe']} m (floor contact) in the prediction. "
+            "each frame with a similarity transform first. Foot skate is the predicted ankle/toe keypoints' "
+            "horizontal slide per frame while the true one is in floor contact (below "
+            f"{CONTACT_HEIGHT_M['ankle']} m / {CONTACT_HEIGHT_M['toe']} m), and Foot Height Err. their height "
+            "error in those frames. "
             "A metric that cannot be computed (the hand metrics and Bone Err. of a prediction tracked without a "
             'hand model) is n/a: null in --json, with the reason under "undefined".'
         ),

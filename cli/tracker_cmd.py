@@ -27,6 +27,12 @@ def _training_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--lr", type=float, default=5e-4, help="Adam learning rate (the paper's 5e-5 suits 2M steps)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--validate-every", type=int, default=250, metavar="N")
+    p.add_argument("--budget-hours", type=float, metavar="H",
+                   help="stop after H hours of training, counted over every resumption (plan --steps to fit it: "
+                        "the raised late loss weights belong to the last 0.5%% of the planned steps)")
+    p.add_argument("--upper-noise", type=float, default=0.0, metavar="M",
+                   help="hand model: train on its true upper body plus an offset of this std (metres) per window "
+                        "and keypoint, like the body model's errors in the cascade (default 0: the true upper body)")
     p.add_argument("--init", metavar="MODEL.pt", help="fine-tune: start from this checkpoint's weights (same model)")
 
 
@@ -43,6 +49,7 @@ def add_parser(sub) -> None:
     )
     train.add_argument("--part", choices=("body", "hand", "joint"), default="body")
     train.add_argument("--size", choices=tuple(SIZES), default="teacher")
+    train.add_argument("--dim", type=int, metavar="D", help="feature width in place of the size's (for size studies)")
     train.add_argument("--prior", choices=PRIORS, default="none")
     train.add_argument("--prior-dropout", type=float, default=0.0, metavar="P",
                        help="withhold the prior from this share of windows, so one model runs with or without it")
@@ -119,7 +126,8 @@ def _train_config(args, one_step: bool):
         raise CommandError(f"--data {args.data}: no train split; build one with `rewind synth dataset`")
     return TrainConfig(data=args.data, window=args.window, batch_size=args.batch_size, steps=args.steps,
                        learning_rate=args.lr, seed=args.seed, validate_every=args.validate_every,
-                       checkpoint_every=args.validate_every, one_step=one_step)
+                       checkpoint_every=args.validate_every, one_step=one_step, budget_hours=args.budget_hours,
+                       upper_noise_m=args.upper_noise)
 
 
 def run_train(args: argparse.Namespace) -> int:
@@ -130,8 +138,9 @@ def run_train(args: argparse.Namespace) -> int:
     if args.per_frame:
         model = per_frame_config(args.part, prior=args.prior, prior_dropout=args.prior_dropout)
     else:
+        size = SIZES[args.size] | ({"dim": args.dim} if args.dim else {})
         model = DenoiserConfig(part=args.part, prior=args.prior, prior_dropout=args.prior_dropout,
-                               diffusion=not args.no_diffusion, **SIZES[args.size])
+                               diffusion=not args.no_diffusion, **size)
     checkpoint = train(args.out, model, _train_config(args, args.one_step), init_path=args.init)
     print(f"wrote {checkpoint}")
     return 0

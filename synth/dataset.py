@@ -10,8 +10,11 @@ Layout written by `build_dataset`:
         camera_poses (N, T, 2, 4, 4)  camera-to-world as a tracker receives them
         detections (N, T, 2, 56, 3)   simulated detector output [u, v, confidence]
         visible (N, T, 2, 56)         true visibility (field of view and self-occlusion)
-        identity_seed, clip_seed (N,), source (N,) "procedural" | motion file name
-        style, content (N,)           the motion file's labels ("" for procedural clips)
+        identity_seed, clip_seed (N,), source (N,) "procedural" | the motion files performed,
+                                      joined by "|" (short captures are chained)
+        style, content (N,)           the motion files' labels ("" for procedural clips)
+    DIR/{split}/exemplar_pool.npy     (I, P, 56, 3) canonical poses of each identity, from
+                                      clips of theirs that no split tracks (`exemplar_clips`)
 
 A shard appears atomically (written aside, then renamed), so an interrupted build
 resumes where it stopped. `OnTheFlyWindows` makes the same items without any files.
@@ -23,6 +26,7 @@ import dataclasses
 import json
 import os
 import shutil
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -34,6 +38,7 @@ from body.cameras import save_rig
 from body.identity import IdentityPrior
 from body.provenance import code_version
 from synth.motion_library import MotionFile, MotionFolder, motion_files, share_of
+from synth.performance import BLEND_FRAMES
 from synth.observations import DetectorNoise
 from synth.rig import PoseNoise, default_rig
 
@@ -41,6 +46,13 @@ if TYPE_CHECKING:
     from synth.motion import Motion
     from synth.simulate import SimulatedClip
 
+# The motion share of the files whose style or content no training clip may perform.
+NOVEL = "novel"
+# Exemplar pools: reserved clips of this many frames, one pose kept every POOL_STRIDE
+# frames, from clip seeds no tracked clip uses.
+POOL_CLIP_FRAMES = 128
+POOL_STRIDE = 4
+POOL_FIRST_CLIP_SEED = 1_000_000
 FIELDS = ("keypoints", "camera_poses", "detections", "visible", "identity_seed", "clip_seed", "source", "style",
           "content")
 
@@ -78,6 +90,15 @@ class BenchmarkConfig:
     # motion files split into named shares by a stable hash of their names (share -> fraction),
     # so that splits drawing from different shares never perform the same source file
     motion_shares: dict[str, float] = field(default_factory=dict)
+    # files with one of these styles or contents form the share "novel" and no other share
+    novel_styles: tuple[str, ...] = ()
+    novel_contents: tuple[str, ...] = ()
+    # each identity performs the files of one style label only (its own way of moving, drawn
+    # per identity from the labels of its split's files), on top of its posture and carriage
+    identity_styles: bool = False
+    # reserved clips per identity whose poses are its exemplars (0: the exemplars of the
+    # identity prior, from a procedural motion reserved for them)
+    exemplar_clips: int = 0
     render: bool = False
     pose_noise: PoseNoise = field(default_factory=PoseNoise)
     detector: DetectorNoise = field(default_factory=DetectorNoise)
@@ -107,14 +128,19 @@ class BenchmarkConfig:
                                   for d in data.pop("motion_dirs", ["mocap/bandai_namco_1"])),
                 detector=DetectorNoise(**{k: tuple(v) if isinstance(v, list) else v
                                           for k, v in data.pop("detector", {}).items()}),
+                novel_styles=tuple(data.pop("novel_styles", ())),
+                novel_contents=tuple(data.pop("novel_contents", ())),
                 **data,
             )
         except (TypeError, KeyError, AttributeError) as e:
             raise ValueError(f"not a benchmark config ({e})") from None
 
     def __post_init__(self) -> None:
+        if NOVEL in self.motion_shares:
+            raise ValueError(f"motion share {NOVEL!r} is made of novel_styles and novel_contents; name the others otherwise")
+        defined = set(self.motion_shares) | ({NOVEL} if self.novel_styles or self.novel_contents else set())
         unknown = {n: s.motion_share for n, s in self.splits.items()
-                   if s.motion_share is not None and s.motion_share not in self.motion_shares}
+                   if s.motion_share is not None and s.motion_share not in defined}
         if unknown:
             raise ValueError(f"split(s) {', '.join(unknown)} draw from motion share(s) {', '.join(map(str, unknown.values()))} "
                              f"that motion_shares does not define")
@@ -138,8 +164,11 @@ class ClipMaker:
         self.body = body or AnnyBody()
         self.rig = default_rig()
         self.motion_files: list[MotionFile] = [f for d in config.motion_dirs for f in motion_files(d, data_root())]
-        self._shares = {name: [f for f in self.motion_files if share_of(f, config.motion_shares) == name]
+        novel = [f for f in self.motion_files if f.style in config.novel_styles or f.content in config.novel_contents]
+        familiar = [f for f in self.motion_files if f.path not in {n.path for n in novel}]
+        self._shares = {name: [f for f in familiar if share_of(f, config.motion_shares) == name]
                         for name in config.motion_shares}
+        self._shares[NOVEL] = novel
         self._identities: dict[int, Any] = {}
         self._priors: dict[int, IdentityPrior] = {}
 
@@ -155,22 +184,51 @@ class ClipMaker:
             self._priors[seed] = self.identity(seed).prior(self.body)
         return self._priors[seed]
 
+    def files(self, identity_seed: int, share: str | None = None) -> list[MotionFile]:
+        """The motion files the identity may perform: those of `share` (every file when
+        None), and with `identity_styles` only those of the identity's own style label."""
+        files = self.motion_files if share is None else self._shares[share]
+        if not self.config.identity_styles:
+            return files
+        counts = Counter(f.style for f in files if f.style)
+        if not counts:
+            raise ValueError("identity_styles needs motion files with style labels (a folder's `labels`)")
+        from synth.identity import stream
+
+        # weighted by the square root of the label's file count: the large dataset's labels
+        # dominate, the small one's (a few files each) still appear
+        labels = sorted(counts)
+        weights = np.sqrt([counts[label] for label in labels])
+        label = labels[int(stream(identity_seed, "real-style").choice(len(labels), p=weights / weights.sum()))]
+        return [f for f in files if f.style == label]
+
     def motion(self, identity_seed: int, clip_seed: int, frames: int, sources: tuple[str, ...],
-               share: str | None = None) -> tuple[Motion, MotionFile | None]:
-        """The clip's motion performed by the identity, and the motion file it came from
-        (None: the procedural source); files from the motion `share` only, when given."""
+               share: str | None = None) -> tuple[Motion, list[MotionFile]]:
+        """The clip's motion performed by the identity, and the motion files it came from
+        (none: the procedural source); files from the motion `share` only, when given.
+        Captures shorter than the clip are chained with more of the identity's files."""
+        from synth.grounding import ground_motion
+        from synth.performance import chain
         from synth.retarget import file_motion
 
         identity = self.identity(identity_seed)
         rng = np.random.default_rng([identity_seed, 7, clip_seed])
-        files = self.motion_files if share is None else self._shares[share]
-        if "mocap" in sources and files and rng.random() < self.config.mocap_fraction:
-            file = files[rng.integers(len(files))]
-            candidate = file_motion(self.body, identity, None, clip_seed, file.path, file.asf)
-            if len(candidate) >= frames:
-                start = int(rng.integers(len(candidate) - frames + 1))
-                return candidate.window(start, start + frames), file
-        return identity.natural_motion(self.body, frames / self.config.fps, clip_seed), None
+        files = self.files(identity_seed, share) if "mocap" in sources else []
+        if files and rng.random() < self.config.mocap_fraction:
+            parts, used = [], []
+            while sum(len(p) for p in parts) - BLEND_FRAMES * max(0, len(parts) - 1) < frames:
+                file = files[rng.integers(len(files))]
+                if used and file == used[-1] and len(files) > 1:
+                    continue  # a take never follows itself
+                # each part its own finger stream
+                part = file_motion(self.body, identity, None, clip_seed * 1000 + len(parts), file.path, file.asf)
+                if len(part) >= 2 * BLEND_FRAMES:
+                    parts.append(part)
+                    used.append(file)
+            performed = parts[0] if len(parts) == 1 else ground_motion(self.body, identity.shape_tensor(), chain(parts))
+            start = int(rng.integers(len(performed) - frames + 1))
+            return performed.window(start, start + frames), used
+        return identity.natural_motion(self.body, frames / self.config.fps, clip_seed), []
 
     def simulate(self, identity_seed: int, clip_seed: int, motion: Motion, render: bool) -> SimulatedClip:
         from synth.simulate import SimulationConfig, simulate
@@ -183,7 +241,7 @@ class ClipMaker:
 
     def make(self, identity_seed: int, clip_seed: int, frames: int, sources: tuple[str, ...],
              share: str | None = None) -> dict[str, Any]:
-        motion, file = self.motion(identity_seed, clip_seed, frames, sources, share)
+        motion, files = self.motion(identity_seed, clip_seed, frames, sources, share)
         sim = self.simulate(identity_seed, clip_seed, motion, self.config.render)
         return {
             "keypoints": sim.keypoints.astype(np.float32),
@@ -192,10 +250,24 @@ class ClipMaker:
             "visible": sim.observations["visible"],
             "identity_seed": identity_seed,
             "clip_seed": clip_seed,
-            "source": file.path.name if file else "procedural",
-            "style": file.style if file else "",
-            "content": file.content if file else "",
+            "source": "|".join(f.path.name for f in files) if files else "procedural",
+            "style": "|".join(f.style for f in files),
+            "content": "|".join(f.content for f in files),
         }
+
+    def exemplar_pool(self, identity_seed: int, split: SplitConfig) -> np.ndarray:
+        """(P, 56, 3) canonical poses of the identity from `exemplar_clips` reserved clips,
+        performed like its tracked clips (same sources and motion share)."""
+        from body.identity import canonicalize
+        from synth.grounding import pose_sequence
+
+        poses = []
+        for j in range(self.config.exemplar_clips):
+            motion, _ = self.motion(identity_seed, POOL_FIRST_CLIP_SEED + j, POOL_CLIP_FRAMES, split.sources,
+                                    split.motion_share)
+            keypoints = pose_sequence(self.body, self.identity(identity_seed).shape_tensor(), motion)
+            poses.append(canonicalize(keypoints[::POOL_STRIDE]))
+        return np.concatenate(poses).astype(np.float32)
 
 
 def split_jobs(split: SplitConfig) -> list[tuple[int, int]]:
@@ -234,6 +306,12 @@ def build_dataset(out: str | Path, config: BenchmarkConfig, splits: list[str] | 
         bar.close()
         priors = {str(s): maker.prior(s).to_dict() for s in split.identity_seeds()}
         (folder / "identities.json").write_text(json.dumps(priors))
+        if config.exemplar_clips and not (folder / ExemplarPool.FILE).exists():
+            pool = np.stack([maker.exemplar_pool(s, split) for s in split.identity_seeds()])
+            tmp = folder / (ExemplarPool.FILE + ".partial")
+            with tmp.open("wb") as f:
+                np.save(f, pool)
+            tmp.rename(folder / ExemplarPool.FILE)
         summary["splits"][name] = {"clips": len(jobs), "frames_per_clip": split.clip_frames, "shards": len(shards)}
     sources = {name: split_sources(out, name) for name in summary["splits"]}
     for name, used in sources.items():
@@ -256,8 +334,9 @@ def source_shares(sources: np.ndarray, train: np.ndarray | None) -> dict[str, fl
     out = {"mocap_share": round(float(mocap.mean()), 4) if len(sources) else 0.0,
            "procedural_share": round(float((~mocap).mean()), 4) if len(sources) else 0.0}
     if train is not None:
-        seen = set(train[train != "procedural"].tolist())
-        out["shares_motion_file_with_train"] = round(float(np.isin(sources, list(seen)).mean()), 4) if len(sources) else 0.0
+        seen = {name for clip in train[train != "procedural"].tolist() for name in clip.split("|")}
+        shared = [any(name in seen for name in clip.split("|")) for clip in sources.tolist()]
+        out["shares_motion_file_with_train"] = round(float(np.mean(shared)), 4) if len(sources) else 0.0
     return out
 
 
@@ -283,14 +362,47 @@ def prior_tensors(prior: IdentityPrior) -> dict[str, torch.Tensor]:
     }
 
 
+class ExemplarPool:
+    """A split's exemplar pools (`exemplar_pool.npy`): poses of each identity from clips of
+    theirs that are never tracked. A clip's exemplars are `count` of them, one from each
+    of `count` equal stretches of the pool (the pool runs in time order, so they spread
+    over all the person did): fixed per clip for evaluation, or drawn anew per window."""
+
+    FILE = "exemplar_pool.npy"
+
+    def __init__(self, poses: np.ndarray, identity_seeds: list[int]) -> None:
+        self.poses = poses  # (I, P, 56, 3)
+        self.row = {s: k for k, s in enumerate(identity_seeds)}
+
+    @classmethod
+    def load(cls, folder: Path, identity_seeds: list[int]) -> ExemplarPool | None:
+        """The pools of a split folder; None when the dataset has none (exemplars from the priors)."""
+        path = folder / cls.FILE
+        return cls(np.load(path), identity_seeds) if path.exists() else None
+
+    def draw(self, identity_seed: int, rng: np.random.Generator, count: int = 10) -> np.ndarray:
+        """(count, 56, 3) exemplars of the identity."""
+        pool = self.poses[self.row[identity_seed]]
+        edges = np.linspace(0, len(pool), count + 1).astype(int)
+        return pool[[int(rng.integers(a, max(a + 1, b))) for a, b in zip(edges[:-1], edges[1:])]]
+
+    def for_clip(self, identity_seed: int, clip_seed: int, count: int = 10) -> np.ndarray:
+        """The clip's fixed exemplars (the same for every evaluation)."""
+        return self.draw(identity_seed, np.random.default_rng([identity_seed, clip_seed, 11]), count)
+
+
 class WindowDataset(torch.utils.data.Dataset):
     """T-frame windows of a split on disk, with their identity's priors.
 
     Items: keypoints (T, 56, 3), camera_poses (T, 2, 4, 4), detections (T, 2, 56, 3),
     visible (T, 2, 56), height (1,), shape (6,), bone_lengths (52,), exemplars (10, 56, 3).
+    With an exemplar pool the exemplars are the clip's fixed ones, or with
+    `resample_exemplars` a new draw for every item (so that an identity's exemplars
+    cannot be memorised as a code), from the generator seeded by `seed`.
     """
 
-    def __init__(self, root: str | Path, split: str, window: int, stride: int | None = None) -> None:
+    def __init__(self, root: str | Path, split: str, window: int, stride: int | None = None,
+                 resample_exemplars: bool = False, seed: int = 0) -> None:
         folder = Path(root) / split
         if not folder.is_dir():
             raise FileNotFoundError(f"{folder}: no such split; build it with `rewind synth dataset`")
@@ -301,6 +413,8 @@ class WindowDataset(torch.utils.data.Dataset):
         ]
         priors = json.loads((folder / "identities.json").read_text())
         self.priors = {int(s): prior_tensors(IdentityPrior.from_dict(p)) for s, p in priors.items()}
+        self.pool = ExemplarPool.load(folder, [int(s) for s in priors])
+        self.rng = np.random.default_rng(seed) if resample_exemplars else None
         self.window = window
         stride = stride or window
         self.index = [
@@ -318,7 +432,13 @@ class WindowDataset(torch.utils.data.Dataset):
         shard = self.shards[k]
         window = slice(start, start + self.window)
         item = {key: torch.as_tensor(np.array(shard[key][n, window])) for key in FIELDS[:4]}
-        return {**item, **self.priors[int(shard["identity_seed"][n])]}
+        identity = int(shard["identity_seed"][n])
+        item.update(self.priors[identity])
+        if self.pool is not None:
+            exemplars = (self.pool.draw(identity, self.rng) if self.rng is not None
+                         else self.pool.for_clip(identity, int(shard["clip_seed"][n])))
+            item["exemplars"] = torch.as_tensor(exemplars, dtype=torch.float32)
+        return item
 
 
 class OnTheFlyWindows(torch.utils.data.Dataset):

@@ -22,7 +22,8 @@ from synth.style import MotionStyle, apply_style
 POPULATION_HEIGHT_RANGE_M = (1.45, 2.05)
 # Adult standing height by gender (mean, sd in metres), clipped to POPULATION_HEIGHT_RANGE_M.
 HEIGHT_BY_GENDER = {0.0: (1.76, 0.09), 1.0: (1.63, 0.08)}
-STREAM = {"shape": 0, "style": 1, "exemplars": 2, "appearance": 3, "motion": 4, "photo-frames": 5}
+STREAM = {"shape": 0, "style": 1, "exemplars": 2, "appearance": 3, "motion": 4, "photo-frames": 5,
+          "real-style": 6}
 
 
 def stream(seed: int, name: str, *more: int) -> np.random.Generator:

@@ -11,7 +11,7 @@ from body.keypoint_file import KeypointSequence, save_keypoints
 from cli.enroll_cmd import main as enroll_main
 from cli.main import main as rewind_main
 
-EVALUATE_KEYS = {"mpjpe_body", "pa_mpjpe_body", "mpjpe_hand", "pa_mpjpe_hand", "bone_err", "foot_skate"}
+EVALUATE_KEYS = {"mpjpe_body", "pa_mpjpe_body", "mpjpe_hand", "pa_mpjpe_hand", "bone_err", "foot_skate", "foot_height_err"}
 
 
 def _json_out(capsys, argv):

@@ -43,28 +43,35 @@ def test_a_uniform_1_1_scale_gives_bone_err_of_a_tenth_of_the_mean_bone(gt):
     assert metrics.bone_err(1.1 * gt, gt) == pytest.approx(expected, rel=1e-9)
 
 
-def _walk(feet_slide_m_per_frame: float) -> torch.Tensor:
+def _walk(feet_slide_m_per_frame: float, feet_height_m: float = 0.02) -> torch.Tensor:
     t = 20
     kp = np.tile(np.linspace(0, 1.7, 56)[None, :, None], (t, 1, 3))
     kp[:, :, 0] += np.arange(t)[:, None] * 0.03  # the body moves on
     for i in skeleton.FEET:
-        kp[:, i] = [0.1, 0.0, 0.02]
+        kp[:, i] = [0.1, 0.0, feet_height_m]
         kp[:, i, 0] += np.arange(t) * feet_slide_m_per_frame
     return torch.as_tensor(kp)
 
 
-def test_still_feet_on_the_floor_give_no_foot_skate():
-    assert metrics.foot_skate(_walk(0.0)) == 0.0
+def test_predicted_feet_that_stay_planted_do_not_skate():
+    assert metrics.foot_skate(_walk(0.0), _walk(0.0)) == 0.0
 
 
-def test_feet_sliding_on_the_floor_skate_by_their_displacement_per_frame():
-    assert metrics.foot_skate(_walk(0.005)) == pytest.approx(5.0)
+def test_feet_sliding_while_the_true_feet_are_planted_skate_by_their_displacement_per_frame():
+    assert metrics.foot_skate(_walk(0.005), _walk(0.0)) == pytest.approx(5.0)
 
 
-def test_lifted_feet_do_not_count_as_skating():
-    kp = _walk(0.005)
-    kp[..., list(skeleton.FEET), 2] = 0.3
-    assert metrics.foot_skate(kp) == 0.0
+def test_floating_feet_are_measured_where_the_true_feet_touch_the_floor():
+    floating = _walk(0.005, feet_height_m=0.3)
+    assert metrics.foot_skate(floating, _walk(0.0)) == pytest.approx(5.0)
+    assert metrics.foot_height_err(floating, _walk(0.0)) == pytest.approx(280.0)
+
+
+def test_foot_metrics_are_undefined_when_the_true_feet_never_touch_the_floor():
+    lifted = _walk(0.0, feet_height_m=0.3)
+    values, reasons = metrics.checked_metrics(lifted, lifted)
+    assert values["foot_skate"] is None and values["foot_height_err"] is None
+    assert "never touch the floor" in reasons["foot_skate"]
 
 
 def test_all_metrics_rejects_sequences_of_different_shapes(gt):

@@ -25,7 +25,7 @@ def inputs(model: Denoiser, seed: int = 0):
     g = torch.Generator().manual_seed(seed)
     upper = torch.randn(B, T, 8, 3, generator=g) if model.config.part == "hand" else None
     return (torch.randn(B, T, model.count, 3, generator=g), torch.rand(B, T, 56, 12, generator=g),
-            torch.randn(B, T, 22, generator=g), torch.full((B,), 700), upper)
+            torch.randn(B, T, 23, generator=g), torch.full((B,), 700), upper)
 
 
 def _styled(model: Denoiser) -> Denoiser:
@@ -110,6 +110,46 @@ def test_a_checkpoint_rebuilds_the_model_from_its_file_alone(tmp_path):
         assert torch.equal(loaded(x, obs, cam, k, upper, prior)[0], model(x, obs, cam, k, upper, prior)[0])
 
 
+def test_the_head_height_reaches_a_model_that_takes_it_and_only_then():
+    x, obs, cam, k, _ = inputs(tiny())
+    higher = cam.clone()
+    higher[..., 22] += 0.3  # the device 30 cm further above the floor
+    with torch.no_grad():
+        assert not torch.allclose(tiny()(x, obs, higher, k)[0], tiny()(x, obs, cam, k)[0])
+        assert torch.equal(tiny(head_height=False)(x, obs, higher, k)[0], tiny(head_height=False)(x, obs, cam, k)[0])
+
+
+def test_a_checkpoint_from_before_the_head_height_input_loads_without_it():
+    old = {k: v for k, v in DenoiserConfig().to_dict().items() if k != "head_height"}
+    assert DenoiserConfig.from_dict(old).head_height is False
+    assert DenoiserConfig.from_dict(DenoiserConfig().to_dict()).head_height is True
+
+
+def test_camera_features_end_with_the_device_height_above_the_floor():
+    from tracker.features import camera_features, device_poses, local_frames
+
+    rig = default_rig()
+    poses = torch.eye(4).repeat(3, 2, 1, 1)
+    poses[:, :, 2, 3] = torch.tensor([1.5, 1.6, 1.7])[:, None]
+    features = camera_features(poses, local_frames(device_poses(poses, rig)))
+    assert features.shape == (3, 23)
+    assert torch.allclose(features[:, 22] - features[0, 22], torch.tensor([0.0, 0.1, 0.2]), atol=1e-6)
+
+
+def test_each_sequence_of_an_evaluation_draws_its_own_sampling_noise():
+    rig = default_rig()
+    g = torch.Generator().manual_seed(3)
+    detections = torch.rand(6, 2, 56, 3, generator=g) * torch.tensor([256.0, 256.0, 1.0])
+    poses = torch.eye(4).repeat(6, 2, 1, 1)
+    poses[:, :, 2, 3] = 1.7
+    tracker = Tracker(tiny(), None, rig, body_steps=2, seed=0)
+    runs = []
+    for sequence in (0, 1, 0):
+        tracker.reset(None, sequence=sequence)
+        runs.append(tracker.run_offline(detections, poses))
+    assert torch.equal(runs[0], runs[2]) and not torch.allclose(runs[0], runs[1])
+
+
 def test_a_non_checkpoint_is_refused(tmp_path):
     torch.save({"weights": 1}, tmp_path / "x.pt")
     with pytest.raises(ValueError, match="not a REWIND checkpoint"):
@@ -178,3 +218,44 @@ def test_a_tiny_training_run_lowers_the_loss(anny_body, tmp_path):
     # resuming a finished run is a no-op that keeps the weights
     again = train(tmp_path / "run", model, run, progress=False)
     assert torch.equal(load_checkpoint(again)[0].head.weight, loaded.head.weight)
+
+
+def test_upper_body_noise_changes_the_hand_models_condition_only_when_asked():
+    from tracker.config import TrainConfig
+    from tracker.train import training_losses
+
+    model = tiny(part="hand")
+    x, obs, cam, _, upper = inputs(model)
+    batch = {"observations": obs, "camera": cam, "upper": upper, "prior": None, "target": x,
+             "keypoints": torch.zeros(B, T, 56, 3), "frames": torch.eye(4).repeat(B, T, 1, 1)}
+
+    def loss(noise_m: float) -> float:
+        terms = training_losses(model, batch, NoiseSchedule(), TrainConfig(upper_noise_m=noise_m), 0,
+                                generator=torch.Generator().manual_seed(0))
+        return float(terms["simple"])
+
+    assert loss(0.0) == loss(0.0)
+    assert loss(0.05) != loss(0.0)
+
+
+@pytest.mark.slow
+def test_a_run_stops_when_its_cpu_budget_is_spent_and_says_so(anny_body, tmp_path):
+    import json
+
+    from synth.dataset import BenchmarkConfig, SplitConfig, build_dataset
+    from tracker.config import TrainConfig
+    from tracker.convergence import read_records, training_state
+    from tracker.train import train
+
+    config = BenchmarkConfig(name="tiny", mocap_fraction=0.0, splits={
+        "train": SplitConfig(identities=1, first_identity_seed=0, clips_per_identity=1, clip_frames=40),
+        "val": SplitConfig(identities=1, first_identity_seed=9, clips_per_identity=1, clip_frames=20)})
+    data = build_dataset(tmp_path / "data", config, progress=False)
+    model = DenoiserConfig(part="body", dim=32, graph_heads=2, temporal_heads=2, window=4)
+    run = TrainConfig(data=str(data), window=20, batch_size=2, steps=1000, validate_every=500, budget_hours=1e-9)
+    checkpoint = train(tmp_path / "run", model, run, progress=False)
+    assert load_checkpoint(checkpoint)[1]["step"] == 1  # the first step spends the budget
+    records = read_records(tmp_path / "run" / "metrics.jsonl")
+    assert len(records) == 1 and records[0]["train_seconds"] > 0
+    assert training_state(records, budget_hours=1e-9)["state"] == "budget spent"
+    assert json.loads((tmp_path / "run" / "metrics.jsonl").read_text().splitlines()[0])["step"] == 1

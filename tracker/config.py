@@ -27,6 +27,9 @@ class DenoiserConfig:
     prior_dropout: float = 0.0  # share of training windows whose prior is withheld
     diffusion: bool = True  # False: the "No Diffusion" ablation (plain regression)
     dropout: float = 0.0
+    # the device's height above the floor as an input (the scale cue the relative camera
+    # features lack); checkpoints from before it existed load with False
+    head_height: bool = True
 
     def __post_init__(self) -> None:
         if self.part not in PARTS:
@@ -54,7 +57,7 @@ class DenoiserConfig:
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> DenoiserConfig:
         known = {f.name for f in fields(cls)}
-        return cls(**{k: v for k, v in data.items() if k in known})
+        return cls(**{"head_height": False, **{k: v for k, v in data.items() if k in known}})
 
 
 @dataclass(frozen=True)
@@ -96,6 +99,13 @@ class TrainConfig:
     checkpoint_every: int = 250
     one_step: bool = False  # train at k = K only (a one-step model; with a teacher, distillation)
     distill_small_k: int = 50  # k_small of the SDS loss
+    # CPU hours of training after which the run stops (None: run all `steps`); the late
+    # loss weights belong to the last steps planned, so plan `steps` to fit the budget
+    budget_hours: float | None = None
+    # hand model: the std (m) of an offset per window and keypoint added to its true upper
+    # body, standing in for the body model's errors it meets in the cascade (0: the paper's
+    # true upper body)
+    upper_noise_m: float = 0.0
     losses: LossWeights = field(default_factory=LossWeights)
 
     def to_dict(self) -> dict[str, Any]:

@@ -12,7 +12,7 @@ import torch
 
 from body.cameras import load_rig
 from body.identity import IdentityPrior
-from synth.dataset import FIELDS
+from synth.dataset import FIELDS, ExemplarPool
 from tracker.baselines import triangulate
 from tracker.inference import Tracker
 from tracker.metrics import all_metrics
@@ -44,15 +44,27 @@ def noisy_exemplars(prior: IdentityPrior, sigma_m: float, seed: int) -> Identity
     return replace(prior, exemplars=canonicalize(prior.exemplars + rng.normal(scale=sigma_m, size=prior.exemplars.shape)))
 
 
+def clip_prior(prior: IdentityPrior, pool: ExemplarPool | None, identity: int, clip_seed: int,
+               exemplar_noise_m: float = 0.0) -> IdentityPrior:
+    """The identity prior a clip is tracked with: its exemplars the clip's fixed draw from
+    the split's exemplar pool when there is one, with noise when asked."""
+    from dataclasses import replace
+
+    if pool is not None:
+        prior = replace(prior, exemplars=pool.for_clip(identity, clip_seed).astype(np.float64))
+    return noisy_exemplars(prior, exemplar_noise_m, identity) if exemplar_noise_m > 0 else prior
+
+
 def split_clips(root: str | Path, split: str):
-    """Yield (detections, camera poses, keypoints, identity seed) of every clip of a split."""
+    """Yield (detections, camera poses, keypoints, identity seed, clip seed) of every clip of a split."""
     folder = Path(root) / split
     for shard in sorted(folder.glob("shard-[0-9]*")):
         if shard.name.endswith(".partial"):
             continue
         arrays = {key: np.load(shard / f"{key}.npy") for key in FIELDS}
         for n in range(len(arrays["keypoints"])):
-            yield arrays["detections"][n], arrays["camera_poses"][n], arrays["keypoints"][n], int(arrays["identity_seed"][n])
+            yield (arrays["detections"][n], arrays["camera_poses"][n], arrays["keypoints"][n],
+                   int(arrays["identity_seed"][n]), int(arrays["clip_seed"][n]))
 
 
 def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_clips: int | None = None,
@@ -63,31 +75,32 @@ def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_c
     of the split's simulated ones (e.g. the image front-end's on the rendered clips)."""
     rig = load_rig(Path(root) / "rig.json")
     priors = {int(s): IdentityPrior.from_dict(p) for s, p in json.loads((Path(root) / split / "identities.json").read_text()).items()}
-    if method.exemplar_noise_m > 0:
-        priors = {s: noisy_exemplars(p, method.exemplar_noise_m, s) for s, p in priors.items()}
+    pool = ExemplarPool.load(Path(root) / split, list(priors))
     runs = []
     for seed in range(1 if method.deterministic or method.body is None else seeds):
-        totals, frames = {}, 0
+        totals, frames = {}, {}
         tracker = None if method.body is None else Tracker(method.body, method.hand, rig, method.body_steps,
                                                            method.hand_steps, seed)
-        for k, (simulated, poses, keypoints, identity) in enumerate(split_clips(root, split)):
+        for k, (simulated, poses, keypoints, identity, clip_seed) in enumerate(split_clips(root, split)):
             if max_clips is not None and k >= max_clips:
                 break
+            prior = clip_prior(priors[identity], pool, identity, clip_seed, method.exemplar_noise_m)
             observed = simulated if detections is None else detections[k]
             pieces = range(0, len(observed), piece_frames or len(observed))
             if tracker is None:
                 pred = torch.as_tensor(triangulate(observed, poses, rig))
             else:
                 parts = []
-                for start in pieces:
-                    tracker.reset(priors[identity] if method.use_prior else None)
+                for piece, start in enumerate(pieces):
+                    tracker.reset(prior if method.use_prior else None, sequence=k * 1000 + piece)
                     window = slice(start, start + (piece_frames or len(observed)))
                     parts.append(tracker.run_offline(torch.as_tensor(observed[window]),
                                                      torch.as_tensor(poses[window])).double())
                 pred = torch.cat(parts)
             metrics = all_metrics(pred, torch.as_tensor(keypoints, dtype=torch.float64))
             for key, value in metrics.items():
-                totals[key] = totals.get(key, 0.0) + value * len(keypoints)
-            frames += len(keypoints)
-        runs.append({key: value / frames for key, value in totals.items()})
+                if np.isfinite(value):  # the foot metrics of a clip whose true feet never touch the floor
+                    totals[key] = totals.get(key, 0.0) + value * len(keypoints)
+                    frames[key] = frames.get(key, 0) + len(keypoints)
+        runs.append({key: value / frames[key] for key, value in totals.items()})
     return {key: float(np.mean([r[key] for r in runs])) for key in runs[0]} | {"seeds": len(runs)}

@@ -43,9 +43,12 @@ def local_frames(device: torch.Tensor) -> torch.Tensor:
 
 
 def camera_features(camera_poses: torch.Tensor, frames: torch.Tensor, previous: torch.Tensor | None = None) -> torch.Tensor:
-    """(..., T, 2, 4, 4), (..., T, 4, 4) -> (..., T, 22): each camera's 6D rotation and
-    position in the frame's local frame, then the device's displacement and turn since
-    the previous frame (`previous` (..., 4, 4) before the first, else zero: causal)."""
+    """(..., T, 2, 4, 4), (..., T, 4, 4) -> (..., T, 23): each camera's 6D rotation and
+    position in the frame's local frame, the device's displacement and turn since the
+    previous frame (`previous` (..., 4, 4) before the first, else zero: causal), then the
+    device's height above the floor. The world is gravity-aligned, Z up, the floor at z = 0
+    (as SLAM with an IMU gives), so the local frame's camera rotations carry gravity and the
+    height is the body's scale cue; a model without `head_height` reads the first 22."""
     world_local = invert_transform(frames)
     cams = world_local[..., None, :, :] @ camera_poses  # (..., T, 2, 4, 4)
     per_view = torch.cat([rotmat_to_6d(cams[..., :3, :3]), cams[..., :3, 3]], dim=-1).flatten(-2)
@@ -55,7 +58,7 @@ def camera_features(camera_poses: torch.Tensor, frames: torch.Tensor, previous: 
     move = (frames[..., :3, :3].transpose(-1, -2) @ delta[..., None])[..., 0]
     turn = before[..., :3, :3].transpose(-1, -2) @ frames[..., :3, :3]
     yaw = torch.atan2(turn[..., 1, 0], turn[..., 0, 0])
-    return torch.cat([per_view, move, yaw[..., None]], dim=-1)
+    return torch.cat([per_view, move, yaw[..., None], frames[..., 2:3, 3]], dim=-1)
 
 
 # rays closer to parallel than this (sine of their angle) give no depth

@@ -67,9 +67,12 @@ class Tracker:
     def _steps(self, model: Denoiser, count: int) -> list[int]:
         return self.schedule.sample_steps(count) + [0] if model.config.diffusion else [0]
 
-    def reset(self, prior: IdentityPrior | None = None) -> None:
-        """Start a new sequence, for the person of `prior` (or nobody in particular)."""
+    def reset(self, prior: IdentityPrior | None = None, sequence: int = 0) -> None:
+        """Start a new sequence, for the person of `prior` (or nobody in particular).
+        `sequence` numbers the sequences of one evaluation, so that each draws its own
+        sampling noise (the same seed and sequence give the same noise, offline or streaming)."""
         self.frame = 0
+        self.sequence = sequence
         self.previous: torch.Tensor | None = None
         with torch.no_grad():
             for state in self.models:
@@ -77,7 +80,7 @@ class Tracker:
                 state.caches = [None] * max(1, len(state.steps) - 1)
 
     def _noise(self, index: int, frame: int, count: int) -> torch.Tensor:
-        generator = torch.Generator().manual_seed(self.seed * 1_000_003 + frame * 7 + index)
+        generator = torch.Generator().manual_seed(((self.seed * 1_000_003 + self.sequence) * 10_000_019 + frame) * 7 + index)
         return torch.randn(1, 1, count, 3, generator=generator)
 
     @torch.no_grad()
@@ -86,7 +89,7 @@ class Tracker:
         -> (56, 3) world keypoints of this frame."""
         poses = torch.as_tensor(camera_poses, dtype=torch.float32)[None]
         frame = local_frames(device_poses(poses, self.rig))  # (1, 4, 4)
-        camera = camera_features(poses, frame, self.previous)[None]  # (1, 1, 22)
+        camera = camera_features(poses, frame, self.previous)[None]  # (1, 1, 23)
         observations = observation_features(torch.as_tensor(detections, dtype=torch.float32)[None], poses, frame,
                                             self.rig)[None]
         self.previous = frame[0]

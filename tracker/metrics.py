@@ -9,7 +9,7 @@ Every function takes predicted and ground-truth keypoints `(..., T, 56, 3)` in m
   itself contributes 0), left and right averaged (EgoWholeMocap convention).
 - Hand PA-MPJPE: per-frame, per-hand similarity Procrustes on the 21 keypoints.
 - Bone Err.: mean |predicted - true| length over the `skeleton.BONES` segments.
-- Foot Skate: see `foot_skate`.
+- Foot Skate and Foot Height Err.: see `foot_skate` and `foot_height_err`.
 
 `checked_metrics` is what reports use: a metric that cannot be computed is None, with
 the reason, never NaN.
@@ -38,6 +38,7 @@ _FOOT_THRESHOLD = [CONTACT_HEIGHT_M[p] for p in CONTACT_HEIGHT_M for _ in ("left
 # A hand whose 21 keypoints all lie within this of its wrist has no fingers (a body
 # model tracked without a hand model leaves them there).
 _COLLAPSED_HAND_M = 1e-6
+NO_CONTACT = "the true feet never touch the floor in this sequence"
 NO_FINGERS = ("the prediction has no finger keypoints (all on the wrists: tracked without a hand model, "
               "e.g. with --no-hands)")
 
@@ -74,22 +75,36 @@ def bone_err(pred: torch.Tensor, gt: torch.Tensor) -> float:
     return float((segment_lengths(pred) - segment_lengths(gt)).abs().mean() * MM)
 
 
-def foot_skate(pred: torch.Tensor) -> float:
-    """Mean horizontal displacement (mm per frame) of the ankle and toe keypoints over
-    the frame pairs where the keypoint is in floor contact (below `CONTACT_HEIGHT_M`)
-    in both frames; 0 when a foot never touches the floor. pred: (T, 56, 3).
+def _true_contact(gt: torch.Tensor) -> torch.Tensor:
+    """(T, 4) whether each true ankle / toe keypoint touches the floor (below `CONTACT_HEIGHT_M`)."""
+    threshold = torch.tensor(_FOOT_THRESHOLD, dtype=gt.dtype, device=gt.device)
+    return gt[..., _FOOT, 2] < threshold
 
-    A property of the prediction alone: a perfect tracker scores what the true motion
-    scores.
-    """
-    feet = pred[..., _FOOT, :]
-    threshold = torch.tensor(_FOOT_THRESHOLD, dtype=pred.dtype, device=pred.device)
-    contact = feet[..., 2] < threshold
+
+def foot_skate(pred: torch.Tensor, gt: torch.Tensor) -> float:
+    """Mean horizontal displacement (mm per frame) of the predicted ankle and toe keypoints
+    over the frame pairs in which the *true* keypoint is in floor contact in both frames:
+    a planted foot should not move. NaN when the true feet never touch the floor.
+    pred, gt: (T, 56, 3).
+
+    Contact comes from the truth, so a prediction whose feet float above the floor is
+    measured too (see `foot_height_err` for how far above)."""
+    contact = _true_contact(gt)
     both = contact[1:] & contact[:-1]
-    step = (feet[1:, :, :2] - feet[:-1, :, :2]).norm(dim=-1)
     if not both.any():
-        return 0.0
+        return math.nan
+    feet = pred[..., _FOOT, :]
+    step = (feet[1:, :, :2] - feet[:-1, :, :2]).norm(dim=-1)
     return float(step[both].mean() * MM)
+
+
+def foot_height_err(pred: torch.Tensor, gt: torch.Tensor) -> float:
+    """Mean |predicted - true| height (mm) of the ankle and toe keypoints in the frames in
+    which the true keypoint touches the floor; NaN when it never does. (T, 56, 3)."""
+    contact = _true_contact(gt)
+    if not contact.any():
+        return math.nan
+    return float((pred[..., _FOOT, 2] - gt[..., _FOOT, 2]).abs()[contact].mean() * MM)
 
 
 def all_metrics(pred: torch.Tensor, gt: torch.Tensor) -> dict[str, float]:
@@ -102,7 +117,8 @@ def all_metrics(pred: torch.Tensor, gt: torch.Tensor) -> dict[str, float]:
         "mpjpe_hand": mpjpe_hand(pred, gt),
         "pa_mpjpe_hand": pa_mpjpe_hand(pred, gt),
         "bone_err": bone_err(pred, gt),
-        "foot_skate": foot_skate(pred),
+        "foot_skate": foot_skate(pred, gt),
+        "foot_height_err": foot_height_err(pred, gt),
     }
 
 
@@ -113,6 +129,8 @@ def checked_metrics(pred: torch.Tensor, gt: torch.Tensor) -> tuple[dict[str, flo
     if bool((_wrist_relative(pred).norm(dim=-1) < _COLLAPSED_HAND_M).all()):
         # Bone Err. spans the 40 finger bones too
         reasons = {"mpjpe_hand": NO_FINGERS, "pa_mpjpe_hand": NO_FINGERS, "bone_err": NO_FINGERS}
+    if not bool(_true_contact(gt).any()):
+        reasons |= {"foot_skate": NO_CONTACT, "foot_height_err": NO_CONTACT}
     for key, value in metrics.items():
         if key not in reasons and not math.isfinite(value):
             reasons[key] = "not finite: the keypoints are degenerate (e.g. coincide)"

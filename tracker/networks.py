@@ -18,6 +18,7 @@ UPPER_BODY = list(skeleton.UPPER_BODY)
 HANDS = list(skeleton.LEFT_HAND + skeleton.RIGHT_HAND)  # two 21-keypoint MANO sets, wrists first
 PART_KEYPOINTS = {"body": list(skeleton.BODY), "hand": HANDS, "joint": list(range(skeleton.NUM_KEYPOINTS))}
 CAMERA_FEATURES = 2 * 9 + 4  # per view 6D rotation + position; device motion (dx, dy, dz, dyaw)
+HEAD_HEIGHT_FEATURES = 1  # the device's height above the floor, after the camera features
 OBSERVATION_FEATURES = 12  # per keypoint: both views' ray (3) and confidence, the triangulated point and validity
 PRIOR_FEATURES = {"height": 1, "shape": 6, "bones": len(skeleton.BONES), "exemplar": skeleton.NUM_KEYPOINTS * 3}
 
@@ -200,7 +201,7 @@ class IdentityEncoder(nn.Module):
 
 class Denoiser(nn.Module):
     """x_k (B, T, N, 3), observations (B, T, 56, 12) (`tracker.features.observation_features`),
-    camera features (B, T, 22), steps
+    camera features (B, T, 23) (`tracker.features.camera_features`), steps
     k (B,) [, upper body (B, T, 8, 3)] [, identity prior] -> x0 (B, T, N, 3), and the
     frame encoder's own estimate (B, T, N, 3) for the auxiliary loss."""
 
@@ -213,7 +214,8 @@ class Denoiser(nn.Module):
         self.count = n
         self.token = nn.Linear(3 + OBSERVATION_FEATURES, d)  # noisy keypoint + what the cameras saw of it
         self.joint_embedding = nn.Parameter(torch.randn(n, d) * 0.02)
-        self.camera = Mlp2(CAMERA_FEATURES, d)
+        self.camera_inputs = CAMERA_FEATURES + (HEAD_HEIGHT_FEATURES if config.head_height else 0)
+        self.camera = Mlp2(self.camera_inputs, d)
         self.time = Mlp2(d, d)
         self.upper = Mlp2(len(UPPER_BODY) * 3, d) if config.part == "hand" else None
         adjacency = normalized_adjacency(skeleton.subset_edges(skeleton.GRAPH_EDGES, keypoints), n)
@@ -246,7 +248,7 @@ class Denoiser(nn.Module):
         """Per-frame encoding: (B, T, N, 3) ... -> tokens (B, T, D) and frame estimate."""
         b, t = x_k.shape[:2]
         tokens = self.token(torch.cat([x_k, observations[:, :, self.keypoints]], dim=-1)) + self.joint_embedding
-        frame = self.camera(camera) + self.time(sinusoidal(k, self.config.dim))[:, None]
+        frame = self.camera(camera[..., : self.camera_inputs]) + self.time(sinusoidal(k, self.config.dim))[:, None]
         if self.upper is not None:
             frame = frame + self.upper(upper.flatten(2))
         h = (tokens + frame[:, :, None]).flatten(0, 1)  # (B T, N, D)

@@ -4,7 +4,8 @@
 paper's losses, or a one-step model at k = K, distilled from a frozen teacher when one
 is given. Checkpoints are written every `checkpoint_every` steps and training resumes
 from the last one; validation metrics go to `metrics.jsonl` beside it, and the weights
-with the best validation MPJPE to `best.pt`. Under `torchrun`
+with the best validation MPJPE to `best.pt`. A run stops at its planned steps or when its
+CPU budget (`budget_hours`, counted over every resumption) is spent. Under `torchrun`
 the model is wrapped in DistributedDataParallel, each process seeing its own share.
 """
 
@@ -102,6 +103,10 @@ def training_losses(model, inputs, schedule: NoiseSchedule, config: TrainConfig,
         k = (torch.full((b,), schedule.steps, dtype=torch.long) if config.one_step
              else torch.randint(1, schedule.steps + 1, (b,), generator=generator))
         x_k = schedule.add_noise(target, k, torch.randn(target.shape, generator=generator))
+    if inputs["upper"] is not None and config.upper_noise_m > 0:
+        upper = inputs["upper"]
+        offset = torch.randn(upper.shape[0], 1, *upper.shape[2:], generator=generator) * config.upper_noise_m
+        inputs = {**inputs, "upper": upper + offset}
     withheld = None
     if net.config.prior != "none" and net.config.prior_dropout > 0:
         withheld = torch.rand(b, generator=generator) < net.config.prior_dropout
@@ -166,7 +171,8 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
     rank, world = _distributed()
     torch.manual_seed(config.seed + rank)
     rig = load_rig(Path(config.data) / "rig.json")
-    train_set = WindowDataset(config.data, "train", config.window, stride=max(1, config.window // 2))
+    train_set = WindowDataset(config.data, "train", config.window, stride=max(1, config.window // 2),
+                              resample_exemplars=True, seed=config.seed + rank)
     val_set = WindowDataset(config.data, "val", config.window) if (Path(config.data) / "val").is_dir() else None
     sampler = torch.utils.data.DistributedSampler(train_set, world, rank, seed=config.seed) if world > 1 else None
     loader = torch.utils.data.DataLoader(train_set, batch_size=config.batch_size, shuffle=sampler is None,
@@ -184,7 +190,7 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
             raise ValueError(f"{init_path} holds another model ({initial.config}), not {model_config}")
         model.load_state_dict(initial.state_dict())
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
-    step = 0
+    step, seconds = 0, 0.0
     if checkpoint.exists():
         resumed, payload = load_checkpoint(checkpoint)
         if resumed.config != model_config:
@@ -192,6 +198,7 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
         model.load_state_dict(resumed.state_dict())
         optimiser.load_state_dict(payload["optimiser"])
         step = payload["step"]
+        seconds = payload.get("train_seconds", 0.0)
         torch.set_rng_state(payload["rng"])
     wrapped = torch.nn.parallel.DistributedDataParallel(model) if world > 1 else model
     schedule = NoiseSchedule(diffusion)
@@ -213,11 +220,13 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
     log = out / "metrics.jsonl"
     best = torch.load(out / "best.pt", weights_only=False)["val_mpjpe_mm"] if (out / "best.pt").exists() else float("inf")
     epoch = 0
-    while step < config.steps:
+    budget_s = float("inf") if config.budget_hours is None else config.budget_hours * 3600
+    started = time.time() - seconds  # training time so far, over all the run's resumptions
+    while step < config.steps and seconds < budget_s:
         if sampler is not None:
             sampler.set_epoch(epoch)
         for batch in loader:
-            if step >= config.steps:
+            if step >= config.steps or seconds >= budget_s:
                 break
             model.train()
             if step >= config.steps * (1 - config.losses.late_fraction):
@@ -229,10 +238,13 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
             terms["total"].backward()
             optimiser.step()
             step += 1
+            seconds = time.time() - started
+            out_of_budget = seconds >= budget_s
             bar.update(1)
             bar.set_postfix(loss=f"{float(terms['total'].detach()):.4f}")
-            if rank == 0 and (step % config.validate_every == 0 or step == config.steps):
-                record = {"step": step, "time": time.time(), **{k: float(v.detach()) for k, v in terms.items()}}
+            if rank == 0 and (step % config.validate_every == 0 or step == config.steps or out_of_budget):
+                record = {"step": step, "time": time.time(), "train_seconds": seconds,
+                          **{k: float(v.detach()) for k, v in terms.items()}}
                 if val_set is not None:
                     model.eval()
                     val_loader = torch.utils.data.DataLoader(val_set, batch_size=config.batch_size)
@@ -242,9 +254,9 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
                         save_checkpoint(out / "best.pt", model, step=step, val_mpjpe_mm=best, **provenance)
                 with log.open("a") as f:
                     f.write(json.dumps(record) + "\n")
-            if rank == 0 and (step % config.checkpoint_every == 0 or step == config.steps):
+            if rank == 0 and (step % config.checkpoint_every == 0 or step == config.steps or out_of_budget):
                 save_checkpoint(checkpoint, model, optimiser=optimiser.state_dict(), step=step,
-                                rng=torch.get_rng_state(), **provenance)
+                                rng=torch.get_rng_state(), train_seconds=seconds, **provenance)
         epoch += 1
     bar.close()
     return checkpoint

@@ -1,0 +1,88 @@
+"""Streaming latency of student cascades by width, beside the shipped student, in one run.
+
+The student's size is bounded by speed: its streaming median (body and hand models, one
+network step each, one torch thread, as `rewind track` streams) must stay within
+`MAX_MS` per frame and `MAX_RATIO` times the shipped student's, measured in the same run
+(this machine's speed varies by 2x between runs). Untrained weights: latency does not
+depend on their values. Each width is measured twice, interleaved with the shipped
+student, and the medians of both rounds are reported.
+
+    python -m benchmarks.student_speed [--dims 32,64,128,256] [--frames 300] [--out FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+import torch
+
+from benchmarks import write_report
+from synth.rig import default_rig
+from tracker.checkpoint import load_checkpoint
+from tracker.config import DenoiserConfig
+from tracker.inference import Tracker
+from tracker.networks import Denoiser
+from tracker.pipeline import SHIPPED
+
+MAX_MS = 8.0
+MAX_RATIO = 2.5
+
+
+def streaming_median_ms(body: Denoiser, hand: Denoiser, detections: torch.Tensor, poses: torch.Tensor) -> float:
+    tracker = Tracker(body, hand, default_rig(), 1, 1)
+    tracker.run(detections[:20], poses[:20])  # warm-up
+    tracker.reset()
+    latencies = []
+    for d, p in zip(detections, poses):
+        start = time.perf_counter()
+        tracker.step(d, p)
+        latencies.append(1000 * (time.perf_counter() - start))
+    return statistics.median(latencies)
+
+
+def student(dim: int) -> tuple[Denoiser, Denoiser]:
+    """An untrained student cascade of width `dim` (the paper's student layout otherwise)."""
+    size = dict(dim=dim, graph_blocks=1, graph_heads=2, temporal_layers=1, temporal_heads=2, window=8)
+    return (Denoiser(DenoiserConfig(part="body", prior="exemplar", **size)).eval(),
+            Denoiser(DenoiserConfig(part="hand", **size)).eval())
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--dims", default="32,64,128,256", help="student widths to measure")
+    p.add_argument("--frames", type=int, default=300)
+    p.add_argument("--out", default="benchmarks/results/student_speed.json")
+    args = p.parse_args(argv)
+    torch.set_num_threads(1)
+    g = torch.Generator().manual_seed(0)
+    detections = torch.rand(args.frames, 2, 56, 3, generator=g) * torch.tensor([256.0, 256.0, 1.0])
+    poses = torch.eye(4).repeat(args.frames, 2, 1, 1)
+    poses[:, :, 2, 3] = 1.7
+    poses[:, 1, 0, 3] = 0.11
+    shipped = (load_checkpoint(SHIPPED / "body-student.pt")[0], load_checkpoint(SHIPPED / "hand-student.pt")[0])
+    dims = [int(d) for d in args.dims.split(",")]
+    rounds = []
+    for _ in range(2):
+        base = streaming_median_ms(*shipped, detections, poses)
+        rounds.append({"shipped": base, **{d: streaming_median_ms(*student(d), detections, poses) for d in dims}})
+    base = statistics.median(r["shipped"] for r in rounds)
+    rows = []
+    for d in dims:
+        ms = statistics.median(r[d] for r in rounds)
+        ratio = statistics.median(r[d] / r["shipped"] for r in rounds)
+        rows.append({"dim": d, "parameters": sum(p.numel() for m in student(d) for p in m.parameters()),
+                     "streaming_ms_median": round(ms, 2), "over_shipped": round(ratio, 2),
+                     "within_limits": ms <= MAX_MS and ratio <= MAX_RATIO})
+        print(f"dim {d}: {ms:.2f} ms per frame, {ratio:.2f}x the shipped student")
+    shipped_dim = shipped[0].config.dim
+    print(f"shipped student (dim {shipped_dim}): {base:.2f} ms per frame")
+    write_report(args.out, {"benchmark": "student_speed", "command": "python -m benchmarks.student_speed "
+                            f"--dims {args.dims} --frames {args.frames}", "limits": {"ms": MAX_MS, "ratio": MAX_RATIO},
+                            "shipped": {"dim": shipped_dim, "streaming_ms_median": round(base, 2)}, "rows": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,49 @@
+"""Learning curves and training state of runs: each run's validation MPJPE by step and
+training time, its model size, and whether it is trained (`tracker.convergence`).
+
+    python -m benchmarks.training_curves RUN_DIR... [--budget-hours H] [--out FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from benchmarks import write_report
+from tracker.checkpoint import load_checkpoint
+from tracker.convergence import read_records, training_state
+
+
+def run_summary(run: Path, budget_hours: float | None) -> dict:
+    records = read_records(run / "metrics.jsonl")
+    model, info = load_checkpoint(run / "model.pt")
+    return {
+        "run": str(run),
+        "model_config": model.config.to_dict(),
+        "parameters": sum(p.numel() for p in model.parameters()),
+        "command": info.get("command"),
+        "planned_steps": info["train_config"]["steps"],
+        "curve": [{"step": r["step"], "seconds": round(r.get("train_seconds", 0.0), 1),
+                   "val_mpjpe_mm": round(r["val_mpjpe_mm"], 2)} for r in records],
+        **training_state(records, budget_hours if budget_hours is not None else info["train_config"].get("budget_hours")),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("runs", nargs="+", type=Path, metavar="RUN_DIR")
+    p.add_argument("--budget-hours", type=float, help="judge against this budget (default: each run's own)")
+    p.add_argument("--out", help="write the report here (JSON)")
+    args = p.parse_args(argv)
+    rows = [run_summary(run, args.budget_hours) for run in args.runs]
+    for row in rows:
+        print(f"{row['run']}: {row['parameters']} parameters, {row['steps']} steps in {row['hours']:.2f} h, "
+              f"best val {row['best_val_mpjpe_mm']} mm, {row['state']}")
+    if args.out:
+        command = "python -m benchmarks.training_curves " + " ".join(map(str, args.runs))
+        write_report(args.out, {"benchmark": "training_curves", "command": command, "runs": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
