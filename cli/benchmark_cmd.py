@@ -34,8 +34,10 @@ def add_parser(sub) -> None:
         "table1": ("Table 1a: baselines, REWIND and the identity priors (mean over seeds)",
                    "Every row of the paper's Table 1a that the checkpoints allow: per-frame baselines, REWIND "
                    "without a prior, + Height / + Shape / + Bone lengths (their own checkpoints), + Exemplar "
-                   f"(ground-truth exemplars with {100 * EXEMPLAR_NOISE_M:.0f} cm noise, standing in for exemplars "
-                   "from enrolment photos) and + Exemplar-dagger (ground-truth exemplars). Rows without a "
+                   "(the exemplars enrolment made from photos of each clip's exemplar poses, when the split has "
+                   "them from `python -m benchmarks.enrolled_exemplars`; else ground-truth exemplars with "
+                   f"{100 * EXEMPLAR_NOISE_M:.0f} cm noise standing in) and + Exemplar-dagger (ground-truth "
+                   "exemplars). Rows without a "
                    "checkpoint are listed as missing.", "test"),
         "ablation": ("Table 2: no diffusion, joint body-hand, one step without distillation, REWIND, multi-step",
                      "The paper's Table 2 rows, none of them using a prior: plain regression, one model for all "
@@ -90,8 +92,9 @@ def _cascade(directory: Path, body_name: str, hand_name: str | None, **kw):
     return Method(body_name, body, hand, info.get("sample_steps", 10), hinfo.get("sample_steps", 10), **kw)
 
 
-def _table1_rows(directory: Path):
-    """(label, Method or None when its checkpoints are missing)."""
+def _table1_rows(directory: Path, enrolled: bool = False):
+    """(label, Method or None when its checkpoints are missing); `enrolled`: the + Exemplar
+    row from the split's enrolled exemplars, else from noisy true ones."""
     from tracker.evaluation import Method
 
     student = _cascade(directory, "body-student", "hand-student")
@@ -102,9 +105,14 @@ def _table1_rows(directory: Path):
     for prior, label in (("height", "+ Height"), ("shape", "+ Shape"), ("bones", "+ Bone lengths")):
         rows.append((label, _cascade(directory, f"body-student-{prior}", "hand-student", use_prior=True)))
     exemplar = student is not None and student.body.config.prior == "exemplar"
-    rows.append((f"+ Exemplar (ground truth + {100 * EXEMPLAR_NOISE_M:.0f} cm noise)",
-                 _cascade(directory, "body-student", "hand-student", use_prior=True, exemplar_noise_m=EXEMPLAR_NOISE_M)
-                 if exemplar else None))
+    if enrolled:
+        rows.append(("+ Exemplar (enrolled from photos)",
+                     _cascade(directory, "body-student", "hand-student", use_prior=True, exemplars="enrolled")
+                     if exemplar else None))
+    else:
+        rows.append((f"+ Exemplar (ground truth + {100 * EXEMPLAR_NOISE_M:.0f} cm noise)",
+                     _cascade(directory, "body-student", "hand-student", use_prior=True,
+                              exemplar_noise_m=EXEMPLAR_NOISE_M) if exemplar else None))
     rows.append(("+ Exemplar-dagger (ground truth)",
                  _cascade(directory, "body-student", "hand-student", use_prior=True) if exemplar else None))
     return rows
@@ -140,8 +148,9 @@ def run_table(args: argparse.Namespace) -> int:
     if args.table == "length":
         rows = _length_rows(directory)
     else:
+        enrolled = (Path(args.data) / args.split / "enrolled").is_dir()
         rows = [(label, method, args.split, None) for label, method in
-                (_table1_rows if args.table == "table1" else _ablation_rows)(directory)]
+                (_table1_rows(directory, enrolled) if args.table == "table1" else _ablation_rows(directory))]
     for split in {split for _, _, split, _ in rows}:
         if not (Path(args.data) / split).is_dir():
             raise CommandError(f"--data {args.data}: no {split} split; build it with `rewind synth dataset`")

@@ -255,19 +255,32 @@ class ClipMaker:
             "content": "|".join(f.content for f in files),
         }
 
+    def pool_motions(self, identity_seed: int, split: SplitConfig) -> list[Motion]:
+        """The identity's `exemplar_clips` reserved clips, performed like its tracked clips
+        (same sources and motion share), from clip seeds no tracked clip uses."""
+        return [self.motion(identity_seed, POOL_FIRST_CLIP_SEED + j, POOL_CLIP_FRAMES, split.sources,
+                            split.motion_share)[0] for j in range(self.config.exemplar_clips)]
+
     def exemplar_pool(self, identity_seed: int, split: SplitConfig) -> np.ndarray:
-        """(P, 56, 3) canonical poses of the identity from `exemplar_clips` reserved clips,
-        performed like its tracked clips (same sources and motion share)."""
+        """(P, 56, 3) canonical poses of the identity: every POOL_STRIDE-th frame of its
+        reserved clips."""
         from body.identity import canonicalize
         from synth.grounding import pose_sequence
 
-        poses = []
-        for j in range(self.config.exemplar_clips):
-            motion, _ = self.motion(identity_seed, POOL_FIRST_CLIP_SEED + j, POOL_CLIP_FRAMES, split.sources,
-                                    split.motion_share)
-            keypoints = pose_sequence(self.body, self.identity(identity_seed).shape_tensor(), motion)
-            poses.append(canonicalize(keypoints[::POOL_STRIDE]))
-        return np.concatenate(poses).astype(np.float32)
+        shape = self.identity(identity_seed).shape_tensor()
+        return np.concatenate([canonicalize(pose_sequence(self.body, shape, m)[::POOL_STRIDE])
+                               for m in self.pool_motions(identity_seed, split)]).astype(np.float32)
+
+    def pool_poses(self, identity_seed: int, split: SplitConfig, indices: np.ndarray) -> Motion:
+        """The pool poses `indices` (rows of `exemplar_pool`) as a motion of len(indices)
+        frames: what a photo of each would show."""
+        from synth.motion import Motion
+
+        motions = self.pool_motions(identity_seed, split)
+        per_clip = -(-POOL_CLIP_FRAMES // POOL_STRIDE)
+        frames = [(int(i) // per_clip, (int(i) % per_clip) * POOL_STRIDE) for i in indices]
+        return Motion(np.stack([motions[c].rotations[f] for c, f in frames]),
+                      np.stack([motions[c].translation[f] for c, f in frames]), self.config.fps)
 
 
 def split_jobs(split: SplitConfig) -> list[tuple[int, int]]:
@@ -380,15 +393,22 @@ class ExemplarPool:
         path = folder / cls.FILE
         return cls(np.load(path), identity_seeds) if path.exists() else None
 
+    def indices(self, identity_seed: int, rng: np.random.Generator, count: int = 10) -> np.ndarray:
+        """(count,) rows of the identity's pool, one from each of `count` equal stretches."""
+        edges = np.linspace(0, self.poses.shape[1], count + 1).astype(int)
+        return np.array([int(rng.integers(a, max(a + 1, b))) for a, b in zip(edges[:-1], edges[1:])])
+
+    def clip_indices(self, identity_seed: int, clip_seed: int, count: int = 10) -> np.ndarray:
+        """The rows of the clip's fixed exemplars (the same for every evaluation)."""
+        return self.indices(identity_seed, np.random.default_rng([identity_seed, clip_seed, 11]), count)
+
     def draw(self, identity_seed: int, rng: np.random.Generator, count: int = 10) -> np.ndarray:
-        """(count, 56, 3) exemplars of the identity."""
-        pool = self.poses[self.row[identity_seed]]
-        edges = np.linspace(0, len(pool), count + 1).astype(int)
-        return pool[[int(rng.integers(a, max(a + 1, b))) for a, b in zip(edges[:-1], edges[1:])]]
+        """(count, 56, 3) exemplars of the identity, drawn anew."""
+        return self.poses[self.row[identity_seed], self.indices(identity_seed, rng, count)]
 
     def for_clip(self, identity_seed: int, clip_seed: int, count: int = 10) -> np.ndarray:
-        """The clip's fixed exemplars (the same for every evaluation)."""
-        return self.draw(identity_seed, np.random.default_rng([identity_seed, clip_seed, 11]), count)
+        """(count, 56, 3) the clip's fixed exemplars."""
+        return self.poses[self.row[identity_seed], self.clip_indices(identity_seed, clip_seed, count)]
 
 
 class WindowDataset(torch.utils.data.Dataset):

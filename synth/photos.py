@@ -18,6 +18,7 @@ The JPEGs carry the camera's focal length in their EXIF, as a phone's photos do.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -30,6 +31,7 @@ from body import skeleton
 from body.cameras import PinholeCamera
 from body.identity import canonicalize
 from synth.identity import SyntheticIdentity, stream
+from synth.motion import Motion
 
 PHOTOS_GT_FORMAT = "rewind.photos-gt/1"
 PHOTO_KEYPOINTS_FORMAT = "rewind.photo-keypoints/1"
@@ -105,8 +107,9 @@ def write_jpeg(path: Path, image: np.ndarray, focal_px: float, quality: int) -> 
 
 
 def write_photos(body, identity: SyntheticIdentity, out: str | Path, sidecars: bool = False, noise_px: float = 0.0,
-                 config: PhotoConfig = PhotoConfig()) -> Path:
-    """Render the identity's exemplar poses as enrolment photos into `out`."""
+                 config: PhotoConfig = PhotoConfig(), poses: Motion | None = None) -> Path:
+    """Render the identity's exemplar poses (or the frames of `poses`) as enrolment
+    photos into `out`; gt.json holds the identity prior with the poses shown as exemplars."""
     from synth.render import Appearance, BodySurface, Scene, render_view
     from synth.visibility import keypoint_occlusion
 
@@ -114,7 +117,8 @@ def write_photos(body, identity: SyntheticIdentity, out: str | Path, sidecars: b
     out.mkdir(parents=True, exist_ok=True)
     rng = stream(identity.seed, "exemplars", 1)
     sidecar_rng = stream(identity.seed, "exemplars", 2)  # sidecars leave the photos unchanged
-    poses = identity.exemplar_poses(body)
+    given = poses is not None
+    poses = poses if given else identity.exemplar_poses(body)
     with torch.no_grad():
         posed = body(identity.shape_tensor(), torch.as_tensor(poses.rotations, dtype=torch.float32),
                      torch.as_tensor(poses.translation, dtype=torch.float32))
@@ -147,6 +151,8 @@ def write_photos(body, identity: SyntheticIdentity, out: str | Path, sidecars: b
             "keypoints3d": kp.round(6).tolist(),
         })
     prior = identity.prior(body)
+    if given:
+        prior = dataclasses.replace(prior, exemplars=canonicalize(keypoints))
     assert np.allclose(prior.exemplars, canonicalize(keypoints), atol=1e-5), "photos show the prior's exemplars"
     (out / "gt.json").write_text(json.dumps({"format": PHOTOS_GT_FORMAT, "identity": prior.to_dict(),
                                              "photos": records}))

@@ -97,7 +97,7 @@ def test_ci_takes_torch_from_the_index_the_readme_names(tmp_path, index, install
 
 def test_the_expected_results_beside_the_main_command_are_the_benchmarks():
     report = json.loads((REPO / "benchmarks" / "results" / "sample_clip.json").read_text())
-    keys = ("mpjpe_body", "pa_mpjpe_body", "mpjpe_hand", "pa_mpjpe_hand", "bone_err", "foot_skate")
+    keys = ("mpjpe_body", "pa_mpjpe_body", "mpjpe_hand", "pa_mpjpe_hand", "bone_err", "foot_skate", "foot_height_err")
     measured = [" | ".join(f"{row[k]:.1f} ± {row[k + '_sd']:.1f}" for k in keys) for row in report["rows"]]
     table = README[README.index("| `rewind track samples/clip ...` |"):].split("\n\n")[0].splitlines()[2:]
     assert [line.split(" | ", 1)[1].rstrip(" |") for line in table] == measured

@@ -111,3 +111,33 @@ def test_exemplars_come_from_reserved_clips_fixed_per_clip_and_drawn_anew_for_tr
     drawn = WindowDataset(out, "train", 30, resample_exemplars=True, seed=0)
     assert not np.array_equal(drawn[0]["exemplars"], drawn[0]["exemplars"])
     assert drawn[0]["exemplars"].shape == (10, 56, 3)
+    # what a photo of a pool pose shows is that pose
+    from synth.grounding import pose_sequence
+
+    maker = ClipMaker(config)
+    rows = ExemplarPool.load(out / "train", [0, 1]).clip_indices(1, 0)
+    shown = pose_sequence(maker.body, maker.identity(1).shape_tensor(), maker.pool_poses(1, config.splits["train"], rows))
+    assert np.allclose(canonicalize(shown), pool[1, rows], atol=1e-4)
+
+
+def test_a_clip_is_tracked_with_its_enrolled_exemplars_when_asked(tmp_path):
+    from body.identity import IdentityPrior, canonicalize
+    from tracker.evaluation import clip_prior
+
+    poses = canonicalize(np.random.default_rng(0).normal(scale=0.3, size=(1, 40, 56, 3)))
+    prior = IdentityPrior(1.7, "anny", tuple("abcdef"), (0.5,) * 6, np.full(52, 0.1), poses[0, :10])
+    pool = ExemplarPool(poses.astype(np.float32), [7])
+    enrolled = tmp_path / "enrolled"
+    enrolled.mkdir()
+    np.save(enrolled / "7-3.npy", poses[0, 20:29].astype(np.float32))
+    assert np.allclose(clip_prior(prior, pool, 7, 3).exemplars, pool.for_clip(7, 3))
+    assert clip_prior(prior, pool, 7, 3, enrolled=enrolled).exemplars.shape == (9, 56, 3)
+    with pytest.raises(FileNotFoundError, match="benchmarks.enrolled_exemplars"):
+        clip_prior(prior, pool, 7, 4, enrolled=enrolled)
+
+
+def test_a_clips_fixed_exemplars_spread_over_the_pool():
+    pool = ExemplarPool(np.zeros((1, 96, 56, 3), dtype=np.float32), [5])
+    rows = pool.clip_indices(5, 0)
+    assert np.array_equal(rows, pool.clip_indices(5, 0)) and not np.array_equal(rows, pool.clip_indices(5, 1))
+    assert (np.diff(rows) > 0).all() and rows[0] < 10 and rows[-1] >= 86  # one in each tenth

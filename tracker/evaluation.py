@@ -32,6 +32,9 @@ class Method:
     use_prior: bool = False
     deterministic: bool = False  # one seed suffices (no sampling noise)
     exemplar_noise_m: float = 0.0  # stand-in for exemplars estimated from photos
+    # "truth": the clip's true exemplars; "enrolled": those enrolment made from photos of
+    # them (`benchmarks.enrolled_exemplars`, files in the split's enrolled/ folder)
+    exemplars: str = "truth"
 
 
 def noisy_exemplars(prior: IdentityPrior, sigma_m: float, seed: int) -> IdentityPrior:
@@ -45,12 +48,19 @@ def noisy_exemplars(prior: IdentityPrior, sigma_m: float, seed: int) -> Identity
 
 
 def clip_prior(prior: IdentityPrior, pool: ExemplarPool | None, identity: int, clip_seed: int,
-               exemplar_noise_m: float = 0.0) -> IdentityPrior:
+               exemplar_noise_m: float = 0.0, enrolled: Path | None = None) -> IdentityPrior:
     """The identity prior a clip is tracked with: its exemplars the clip's fixed draw from
-    the split's exemplar pool when there is one, with noise when asked."""
+    the split's exemplar pool when there is one, or what enrolment made of photos of them
+    (the `enrolled` folder), with noise when asked."""
     from dataclasses import replace
 
-    if pool is not None:
+    if enrolled is not None:
+        path = enrolled / f"{identity}-{clip_seed}.npy"
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no enrolled exemplars for this clip; run "
+                                    f"`python -m benchmarks.enrolled_exemplars` on the split first")
+        prior = replace(prior, exemplars=np.load(path).astype(np.float64))
+    elif pool is not None:
         prior = replace(prior, exemplars=pool.for_clip(identity, clip_seed).astype(np.float64))
     return noisy_exemplars(prior, exemplar_noise_m, identity) if exemplar_noise_m > 0 else prior
 
@@ -84,7 +94,8 @@ def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_c
         for k, (simulated, poses, keypoints, identity, clip_seed) in enumerate(split_clips(root, split)):
             if max_clips is not None and k >= max_clips:
                 break
-            prior = clip_prior(priors[identity], pool, identity, clip_seed, method.exemplar_noise_m)
+            prior = clip_prior(priors[identity], pool, identity, clip_seed, method.exemplar_noise_m,
+                               Path(root) / split / "enrolled" if method.exemplars == "enrolled" else None)
             observed = simulated if detections is None else detections[k]
             pieces = range(0, len(observed), piece_frames or len(observed))
             if tracker is None:
