@@ -43,6 +43,10 @@ def add_parser(sub) -> None:
                      "The paper's Table 2 rows, none of them using a prior: plain regression, one model for all "
                      "56 keypoints, a one-step model trained without a teacher, the distilled student and its "
                      "10-step teacher.", "test"),
+        "exemplars": ("the supplement's exemplar count: 5, 10 and 25 ground-truth exemplars",
+                      "The distilled student with 5, 10 and 25 exemplars drawn from each clip's exemplar pool "
+                      "(poses of reserved clips of the identity: the dataset needs exemplar pools), beside no "
+                      "prior.", "test"),
         "length": ("length generalisation: 1960-frame sequences against 196-frame pieces of them",
                    "The REWIND student on the test_long split: each 1960-frame sequence tracked whole, and the "
                    "same sequence tracked as ten independent 196-frame pieces; the model never sees absolute "
@@ -121,9 +125,23 @@ def _table1_rows(directory: Path, enrolled: bool = False):
 def _ablation_rows(directory: Path):
     return [("No Diffusion (regression)", _cascade(directory, "body-nodiffusion", "hand-nodiffusion", deterministic=True)),
             ("Joint Body-Hand (one model, distilled)", _cascade(directory, "joint-student", None)),
+            ("Sep. Body-Hand (hands without the upper body)", _cascade(directory, "body-student", "hand-separate")),
             ("No Diffusion Distill. (one step, no teacher)", _cascade(directory, "body-onestep", "hand-onestep")),
             ("REWIND (distilled one-step student)", _cascade(directory, "body-student", "hand-student")),
             ("Multi-Step (10-step teacher)", _cascade(directory, "body-teacher", "hand-teacher"))]
+
+
+EXEMPLAR_COUNTS = (5, 10, 25)
+
+
+def _exemplar_rows(directory: Path):
+    student = _cascade(directory, "body-student", "hand-student")
+    rows = [("REWIND student, no prior", student)]
+    for count in EXEMPLAR_COUNTS:
+        rows.append((f"+ Exemplar-dagger, {count} exemplars",
+                     _cascade(directory, "body-student", "hand-student", use_prior=True, exemplar_count=count)
+                     if student is not None and student.body.config.prior == "exemplar" else None))
+    return rows
 
 
 LENGTH_PIECE = 196
@@ -138,6 +156,7 @@ def _length_rows(directory: Path):
 
 TITLES = {"table1": "Table 1a (synthetic test split, mm)",
           "ablation": "Table 2: ablations (synthetic test split, mm)",
+          "exemplars": "Exemplar count (synthetic test split, mm)",
           "length": "Length generalisation (196 vs 1960 frames, mm)"}
 
 
@@ -149,11 +168,15 @@ def run_table(args: argparse.Namespace) -> int:
         rows = _length_rows(directory)
     else:
         enrolled = (Path(args.data) / args.split / "enrolled").is_dir()
-        rows = [(label, method, args.split, None) for label, method in
-                (_table1_rows(directory, enrolled) if args.table == "table1" else _ablation_rows(directory))]
+        table = {"table1": lambda: _table1_rows(directory, enrolled), "ablation": lambda: _ablation_rows(directory),
+                 "exemplars": lambda: _exemplar_rows(directory)}[args.table]
+        rows = [(label, method, args.split, None) for label, method in table()]
     for split in {split for _, _, split, _ in rows}:
         if not (Path(args.data) / split).is_dir():
             raise CommandError(f"--data {args.data}: no {split} split; build it with `rewind synth dataset`")
+    if args.table == "exemplars" and not (Path(args.data) / args.split / "exemplar_pool.npy").is_file():
+        raise CommandError(f"--data {args.data}: the {args.split} split has no exemplar pools to draw 5 or 25 "
+                           f"exemplars from (build a dataset whose config sets exemplar_clips)")
     results = []
     for label, method, split, piece in rows:
         if method is None:

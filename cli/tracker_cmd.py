@@ -49,6 +49,8 @@ def add_parser(sub) -> None:
     )
     train.add_argument("--part", choices=("body", "hand", "joint"), default="body")
     train.add_argument("--size", choices=tuple(SIZES), default="teacher")
+    train.add_argument("--no-upper-body", action="store_true",
+                       help="hand model only: no upper-body condition (the supplement's Sep. Body-Hand variant)")
     train.add_argument("--dim", type=int, metavar="D", help="feature width in place of the size's (for size studies)")
     train.add_argument("--prior", choices=PRIORS, default="none")
     train.add_argument("--prior-dropout", type=float, default=0.0, metavar="P",
@@ -139,8 +141,10 @@ def run_train(args: argparse.Namespace) -> int:
         model = per_frame_config(args.part, prior=args.prior, prior_dropout=args.prior_dropout)
     else:
         size = SIZES[args.size] | ({"dim": args.dim} if args.dim else {})
+        if args.no_upper_body and args.part != "hand":
+            raise CommandError("--no-upper-body: only a hand model has an upper-body condition (--part hand)")
         model = DenoiserConfig(part=args.part, prior=args.prior, prior_dropout=args.prior_dropout,
-                               diffusion=not args.no_diffusion, **size)
+                               diffusion=not args.no_diffusion, upper_condition=not args.no_upper_body, **size)
     checkpoint = train(args.out, model, _train_config(args, args.one_step), init_path=args.init)
     print(f"wrote {checkpoint}")
     return 0

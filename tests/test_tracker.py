@@ -259,3 +259,12 @@ def test_a_run_stops_when_its_cpu_budget_is_spent_and_says_so(anny_body, tmp_pat
     assert len(records) == 1 and records[0]["train_seconds"] > 0
     assert training_state(records, budget_hours=1e-9)["state"] == "budget spent"
     assert json.loads((tmp_path / "run" / "metrics.jsonl").read_text().splitlines()[0])["step"] == 1
+
+
+def test_a_separate_hand_model_ignores_the_upper_body():
+    x, obs, cam, k, upper = inputs(tiny(part="hand"))
+    moved = upper + 0.2
+    separate = tiny(part="hand", upper_condition=False)
+    with torch.no_grad():
+        assert torch.equal(separate(x, obs, cam, k, moved)[0], separate(x, obs, cam, k, upper)[0])
+        assert not torch.allclose(tiny(part="hand")(x, obs, cam, k, moved)[0], tiny(part="hand")(x, obs, cam, k, upper)[0])

@@ -30,6 +30,9 @@ class DenoiserConfig:
     # the device's height above the floor as an input (the scale cue the relative camera
     # features lack); checkpoints from before it existed load with False
     head_height: bool = True
+    # hand model: conditioned on the upper body (the cascade); False: the supplement's
+    # "Sep. Body-Hand" variant, hands estimated apart from the body
+    upper_condition: bool = True
 
     def __post_init__(self) -> None:
         if self.part not in PARTS:

@@ -35,6 +35,7 @@ class Method:
     # "truth": the clip's true exemplars; "enrolled": those enrolment made from photos of
     # them (`benchmarks.enrolled_exemplars`, files in the split's enrolled/ folder)
     exemplars: str = "truth"
+    exemplar_count: int = 10  # how many of the pool's poses (the supplement's 5 / 10 / 25 study)
 
 
 def noisy_exemplars(prior: IdentityPrior, sigma_m: float, seed: int) -> IdentityPrior:
@@ -48,7 +49,7 @@ def noisy_exemplars(prior: IdentityPrior, sigma_m: float, seed: int) -> Identity
 
 
 def clip_prior(prior: IdentityPrior, pool: ExemplarPool | None, identity: int, clip_seed: int,
-               exemplar_noise_m: float = 0.0, enrolled: Path | None = None) -> IdentityPrior:
+               exemplar_noise_m: float = 0.0, enrolled: Path | None = None, count: int = 10) -> IdentityPrior:
     """The identity prior a clip is tracked with: its exemplars the clip's fixed draw from
     the split's exemplar pool when there is one, or what enrolment made of photos of them
     (the `enrolled` folder), with noise when asked."""
@@ -61,7 +62,7 @@ def clip_prior(prior: IdentityPrior, pool: ExemplarPool | None, identity: int, c
                                     f"`python -m benchmarks.enrolled_exemplars` on the split first")
         prior = replace(prior, exemplars=np.load(path).astype(np.float64))
     elif pool is not None:
-        prior = replace(prior, exemplars=pool.for_clip(identity, clip_seed).astype(np.float64))
+        prior = replace(prior, exemplars=pool.for_clip(identity, clip_seed, count).astype(np.float64))
     return noisy_exemplars(prior, exemplar_noise_m, identity) if exemplar_noise_m > 0 else prior
 
 
@@ -95,7 +96,8 @@ def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_c
             if max_clips is not None and k >= max_clips:
                 break
             prior = clip_prior(priors[identity], pool, identity, clip_seed, method.exemplar_noise_m,
-                               Path(root) / split / "enrolled" if method.exemplars == "enrolled" else None)
+                               Path(root) / split / "enrolled" if method.exemplars == "enrolled" else None,
+                               method.exemplar_count)
             observed = simulated if detections is None else detections[k]
             pieces = range(0, len(observed), piece_frames or len(observed))
             if tracker is None:

@@ -217,7 +217,7 @@ class Denoiser(nn.Module):
         self.camera_inputs = CAMERA_FEATURES + (HEAD_HEIGHT_FEATURES if config.head_height else 0)
         self.camera = Mlp2(self.camera_inputs, d)
         self.time = Mlp2(d, d)
-        self.upper = Mlp2(len(UPPER_BODY) * 3, d) if config.part == "hand" else None
+        self.upper = Mlp2(len(UPPER_BODY) * 3, d) if config.part == "hand" and config.upper_condition else None
         adjacency = normalized_adjacency(skeleton.subset_edges(skeleton.GRAPH_EDGES, keypoints), n)
         self.blocks = nn.ModuleList(
             GraphTransformerBlock(d, config.graph_heads, adjacency, config.dropout) for _ in range(config.graph_blocks)
