@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# The benchmark tables of the models trained by scripts/train_real_motion.sh, on the
+# real-motion benchmark's test split and, beside it, its novel-motion split. First the
+# enrolled exemplars of every test clip (photos of its exemplar poses through `enroll`),
+# which the + Exemplar row of Table 1 tracks with. Results go to benchmarks/results/real-motion/.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+DATA=${DATA:-data/real-motion}
+CKPT=${CKPT:-tracker/checkpoints/real-motion}
+OUT=benchmarks/results/real-motion
+SEEDS=${SEEDS:-5}
+for split in test test_novel; do
+  python -m benchmarks.enrolled_exemplars --data "$DATA" --split "$split"
+  rewind benchmark table1 --data "$DATA" --checkpoints "$CKPT" --split "$split" --seeds "$SEEDS" --out "$OUT/table1-$split"
+done
+rewind benchmark ablation --data "$DATA" --checkpoints "$CKPT" --seeds "$SEEDS" --out "$OUT/ablation"
+rewind benchmark exemplars --data "$DATA" --checkpoints "$CKPT" --seeds "$SEEDS" --out "$OUT/exemplars"
+rewind benchmark length --data "$DATA" --checkpoints "$CKPT" --seeds "$SEEDS" --out "$OUT/length"
