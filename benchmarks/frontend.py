@@ -45,8 +45,9 @@ def rendered_detections(data: Path, split: str, frontend_path: Path, max_clips: 
         identity_seed = int(np.load(shard / "identity_seed.npy")[n])
         clip_seed = int(np.load(shard / "clip_seed.npy")[n])
         stored = np.load(shard / "keypoints.npy", mmap_mode="r")[n]
-        sources = tuple(config.splits[split].sources)
-        motion, _ = maker.motion(identity_seed, clip_seed, len(stored), sources)
+        split_config = config.splits[split]
+        motion, _ = maker.motion(identity_seed, clip_seed, len(stored), tuple(split_config.sources),
+                                 split_config.motion_share)
         sim = maker.simulate(identity_seed, clip_seed, motion, render=True)
         if not np.allclose(sim.keypoints, stored, atol=1e-4):
             raise RuntimeError(f"{shard.name}[{n}]: the rendered clip does not match the stored one")

@@ -74,6 +74,7 @@ def add_parser(sub) -> None:
     )
     distill.add_argument("--teacher", required=True, metavar="MODEL.pt")
     distill.add_argument("--size", choices=tuple(SIZES), default="student")
+    distill.add_argument("--dim", type=int, metavar="D", help="feature width in place of the size's (for size studies)")
     _training_flags(distill)
     distill.set_defaults(run=run_distill)
 
@@ -157,7 +158,7 @@ def run_distill(args: argparse.Namespace) -> int:
     from tracker.train import train
 
     teacher, _ = load_checkpoint(args.teacher)
-    model = replace(teacher.config, **SIZES[args.size])
+    model = replace(teacher.config, **SIZES[args.size] | ({"dim": args.dim} if args.dim else {}))
     checkpoint = train(args.out, model, _train_config(args, one_step=True), teacher_path=args.teacher,
                        init_path=args.init)
     print(f"wrote {checkpoint}")
