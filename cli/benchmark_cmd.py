@@ -96,13 +96,17 @@ def _cascade(directory: Path, body_name: str, hand_name: str | None, **kw):
     return Method(body_name, body, hand, info.get("sample_steps", 10), hinfo.get("sample_steps", 10), **kw)
 
 
-def _table1_rows(directory: Path, enrolled: bool = False):
+def _table1_rows(directory: Path, data: Path, enrolled: bool = False):
     """(label, Method or None when its checkpoints are missing); `enrolled`: the + Exemplar
     row from the split's enrolled exemplars, else from noisy true ones."""
     from tracker.evaluation import Method
 
     student = _cascade(directory, "body-student", "hand-student")
-    rows = [("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
+    from tracker.evaluation import training_mean_pose
+
+    rows = [("Mean pose (ignores the images)", Method("mean pose", deterministic=True,
+                                                      mean_pose=training_mean_pose(data))),
+            ("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
             ("Per-frame regression", _cascade(directory, "perframe-joint", None, deterministic=True)),
             ("REWIND (one-step student)", student),
             ("REWIND teacher (10 steps)", _cascade(directory, "body-teacher", "hand-teacher"))]
@@ -168,7 +172,7 @@ def run_table(args: argparse.Namespace) -> int:
         rows = _length_rows(directory)
     else:
         enrolled = (Path(args.data) / args.split / "enrolled").is_dir()
-        table = {"table1": lambda: _table1_rows(directory, enrolled), "ablation": lambda: _ablation_rows(directory),
+        table = {"table1": lambda: _table1_rows(directory, Path(args.data), enrolled), "ablation": lambda: _ablation_rows(directory),
                  "exemplars": lambda: _exemplar_rows(directory)}[args.table]
         rows = [(label, method, args.split, None) for label, method in table()]
     for split in {split for _, _, split, _ in rows}:

@@ -13,7 +13,7 @@ import torch
 from body.cameras import load_rig
 from body.identity import IdentityPrior
 from synth.dataset import FIELDS, ExemplarPool
-from tracker.baselines import triangulate
+from tracker.baselines import mean_pose, triangulate
 from tracker.inference import Tracker
 from tracker.metrics import all_metrics
 from tracker.networks import Denoiser
@@ -21,8 +21,9 @@ from tracker.networks import Denoiser
 
 @dataclass(frozen=True)
 class Method:
-    """What to evaluate: the triangulation baseline (no models), or a body model with an
-    optional hand model, using the identity prior of each clip when `use_prior`."""
+    """What to evaluate: a baseline without models (triangulation, or with `mean_pose`
+    (56, 3) that local pose at every frame), or a body model with an optional hand model,
+    using the identity prior of each clip when `use_prior`."""
 
     name: str
     body: Denoiser | None = None
@@ -36,6 +37,7 @@ class Method:
     # them (`benchmarks.enrolled_exemplars`, files in the split's enrolled/ folder)
     exemplars: str = "truth"
     exemplar_count: int = 10  # how many of the pool's poses (the supplement's 5 / 10 / 25 study)
+    mean_pose: np.ndarray | None = None
 
 
 def noisy_exemplars(prior: IdentityPrior, sigma_m: float, seed: int) -> IdentityPrior:
@@ -46,6 +48,22 @@ def noisy_exemplars(prior: IdentityPrior, sigma_m: float, seed: int) -> Identity
 
     rng = np.random.default_rng(seed)
     return replace(prior, exemplars=canonicalize(prior.exemplars + rng.normal(scale=sigma_m, size=prior.exemplars.shape)))
+
+
+def training_mean_pose(root: str | Path) -> np.ndarray:
+    """(56, 3) the mean local pose of a dataset's training split (the mean-pose baseline)."""
+    from tracker.baselines import mean_local_pose
+
+    rig = load_rig(Path(root) / "rig.json")
+    shards = sorted(p for p in (Path(root) / "train").glob("shard-[0-9]*") if not p.name.endswith(".partial"))
+    if not shards:
+        raise FileNotFoundError(f"{root}: no train split to take the mean pose from")
+    means, clips = [], []
+    for shard in shards:
+        keypoints = np.load(shard / "keypoints.npy")
+        means.append(mean_local_pose(keypoints, np.load(shard / "camera_poses.npy"), rig))
+        clips.append(len(keypoints))  # a split's clips are equally long
+    return np.average(means, axis=0, weights=clips)
 
 
 def clip_prior(prior: IdentityPrior, pool: ExemplarPool | None, identity: int, clip_seed: int,
@@ -101,7 +119,8 @@ def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_c
             observed = simulated if detections is None else detections[k]
             pieces = range(0, len(observed), piece_frames or len(observed))
             if tracker is None:
-                pred = torch.as_tensor(triangulate(observed, poses, rig))
+                pred = torch.as_tensor(triangulate(observed, poses, rig) if method.mean_pose is None
+                                       else mean_pose(poses, rig, method.mean_pose))
             else:
                 parts = []
                 for piece, start in enumerate(pieces):
