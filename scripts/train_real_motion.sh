@@ -42,6 +42,6 @@ run() {  # run NAME STEPS BUDGET_HOURS rewind-subcommand args...: train into RUN
 }
 
 # Budgets (wall-clock hours of the run on this 2-core machine) and the steps planned to fit
-# them, from the measured 0.12 s per step of the teacher size at batch 16 (validation included).
+# them, from the measured 0.12 s per step of the teacher size at batch 16 (0.135 with validation).
 # The teacher's width (64) won an equal-time study against width 128 (scripts/teacher_size_study.sh).
-run body-teacher 55000 2.0 train --part body --size teacher --prior exemplar --prior-dropout 0.3
+run body-teacher 55000 2.25 train --part body --size teacher --prior exemplar --prior-dropout 0.3
