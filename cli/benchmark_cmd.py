@@ -56,6 +56,9 @@ def add_parser(sub) -> None:
         table = which.add_parser(name, help=help_text, description=description)
         table.add_argument("--data", default="data/synthetic", metavar="DIR")
         table.add_argument("--checkpoints", default=str(CHECKPOINTS), metavar="DIR")
+        table.add_argument("--seed-checkpoints", metavar="DIR",
+                           help="the same models trained with another training seed (same file names): each row "
+                                "is then the mean over both, ± half their range")
         if split:
             table.add_argument("--split", default=split)
         table.add_argument("--seeds", type=int, default=5)
@@ -167,14 +170,18 @@ TITLES = {"table1": "Table 1a (synthetic test split, mm)",
 def run_table(args: argparse.Namespace) -> int:
     from tracker.evaluation import evaluate
 
-    directory = Path(args.checkpoints)
-    if args.table == "length":
-        rows = _length_rows(directory)
-    else:
+    def table_rows(directory: Path):
+        if args.table == "length":
+            return _length_rows(directory)
         enrolled = (Path(args.data) / args.split / "enrolled").is_dir()
-        table = {"table1": lambda: _table1_rows(directory, Path(args.data), enrolled), "ablation": lambda: _ablation_rows(directory),
-                 "exemplars": lambda: _exemplar_rows(directory)}[args.table]
-        rows = [(label, method, args.split, None) for label, method in table()]
+        table = {"table1": lambda: _table1_rows(directory, Path(args.data), enrolled),
+                 "ablation": lambda: _ablation_rows(directory), "exemplars": lambda: _exemplar_rows(directory)}
+        return [(label, method, args.split, None) for label, method in table[args.table]()]
+
+    rows = table_rows(Path(args.checkpoints))
+    # the other training seed's method of each row (None: no such checkpoint there)
+    others = ([method for _, method, _, _ in table_rows(Path(args.seed_checkpoints))] if args.seed_checkpoints
+              else [None] * len(rows))
     for split in {split for _, _, split, _ in rows}:
         if not (Path(args.data) / split).is_dir():
             raise CommandError(f"--data {args.data}: no {split} split; build it with `rewind synth dataset`")
@@ -182,15 +189,23 @@ def run_table(args: argparse.Namespace) -> int:
         raise CommandError(f"--data {args.data}: the {args.split} split has no exemplar pools to draw 5 or 25 "
                            f"exemplars from (build a dataset whose config sets exemplar_clips)")
     results = []
-    for label, method, split, piece in rows:
+    for (label, method, split, piece), other in zip(rows, others):
         if method is None:
             results.append({"method": label, "missing": "no checkpoint"})
             print(f"{label:50s} (no checkpoint)")
             continue
         metrics = evaluate(method, args.data, split, args.seeds, args.max_clips, piece)
-        results.append({"method": label, **{k: round(v, 2) for k, v in metrics.items()}})
-        print(f"{label:50s} " + "  ".join(f"{metrics[c]:8.1f}" for c in COLUMNS))
+        row = {"method": label, **{k: round(v, 2) for k, v in metrics.items()}, "training_seeds": 1}
+        if other is not None and method.body is not None:  # a baseline without models has no training seed
+            again = evaluate(other, args.data, split, args.seeds, args.max_clips, piece)
+            row.update({k: round((metrics[k] + again[k]) / 2, 2) for k in COLUMNS if k in metrics and k in again})
+            row.update({f"{k}_half_range": round(abs(metrics[k] - again[k]) / 2, 2)
+                        for k in COLUMNS if k in metrics and k in again})
+            row["training_seeds"] = 2
+        results.append(row)
+        print(f"{label:50s} " + "  ".join(f"{row[c]:8.1f}" for c in COLUMNS if c in row))
     command = (f"rewind benchmark {args.table} --data {args.data} --checkpoints {_shown(args.checkpoints)}"
+               + (f" --seed-checkpoints {_shown(args.seed_checkpoints)}" if args.seed_checkpoints else "")
                + (f" --split {args.split}" if args.table != "length" else "") + f" --seeds {args.seeds}"
                + (f" --max-clips {args.max_clips}" if args.max_clips else ""))
     _write(args.out, TITLES[args.table], command, results)
@@ -206,7 +221,9 @@ def _write(prefix: str, title: str, command: str, rows: list[dict]) -> None:
     lines = [f"# {title}", "", f"`{command}`", "", "| Method | " + " | ".join(HEADERS) + " |",
              "|---|" + "---|" * len(HEADERS)]
     for row in rows:
-        cells = ["(no checkpoint)"] * len(COLUMNS) if "missing" in row else [f"{row[c]:.1f}" for c in COLUMNS]
+        cells = (["(no checkpoint)"] * len(COLUMNS) if "missing" in row else
+                 [f"{row[c]:.1f} ± {row[c + '_half_range']:.1f}" if c + "_half_range" in row else
+                  f"{row[c]:.1f}" if c in row else "n/a" for c in COLUMNS])
         lines.append(f"| {row['method']} | " + " | ".join(cells) + " |")
     Path(f"{prefix}.md").write_text("\n".join(lines) + "\n")
     print(f"wrote {prefix}.json and {prefix}.md")

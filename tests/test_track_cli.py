@@ -103,3 +103,27 @@ def test_the_benchmarks_write_their_tables_with_the_command(workspace):
     speed = workspace / "speed.json"
     assert rewind_main(["benchmark", "speed", "--checkpoints", str(checkpoints), "--frames", "20", "--out", str(speed)]) == 0
     assert json.loads(speed.read_text())["student"]["streaming_ms_per_frame_median"] > 0
+
+
+def test_rows_trained_with_two_seeds_report_their_mean_and_half_range(workspace):
+    import shutil
+
+    for seed in ("0", "1"):
+        directory = workspace / f"seed{seed}"
+        directory.mkdir()
+        assert _train(workspace, "--out", str(workspace / f"body-{seed}"), "--part", "body", "--seed", seed) == 0
+        shutil.copy(workspace / f"body-{seed}" / "model.pt", directory / "body-student.pt")
+    prefix = workspace / "two-seeds"
+    argv = ["benchmark", "table1", "--data", str(workspace / "data"), "--checkpoints", str(workspace / "seed0"),
+            "--seed-checkpoints", str(workspace / "seed1"), "--split", "val", "--seeds", "1", "--out", str(prefix)]
+    for name in ("seed0", "seed1"):
+        if not (workspace / "hand" / "model.pt").exists():
+            assert _train(workspace, "--out", str(workspace / "hand"), "--part", "hand") == 0
+        shutil.copy(workspace / "hand" / "model.pt", workspace / name / "hand-student.pt")
+    assert rewind_main(argv) == 0
+    report = json.loads(prefix.with_suffix(".json").read_text())
+    rows = {r["method"]: r for r in report["rows"]}
+    assert rows["Triangulation (per-frame)"]["training_seeds"] == 1
+    student = rows["REWIND (one-step student)"]
+    assert student["training_seeds"] == 2 and student["mpjpe_body_half_range"] > 0
+    assert "--seed-checkpoints" in report["command"] and " ± " in prefix.with_suffix(".md").read_text()
