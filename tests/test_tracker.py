@@ -232,7 +232,7 @@ def test_upper_body_noise_changes_the_hand_models_condition_only_when_asked():
     def loss(noise_m: float) -> float:
         terms = training_losses(model, batch, NoiseSchedule(), TrainConfig(upper_noise_m=noise_m), 0,
                                 generator=torch.Generator().manual_seed(0))
-        return float(terms["simple"])
+        return float(terms["simple"].detach())
 
     assert loss(0.0) == loss(0.0)
     assert loss(0.05) != loss(0.0)
