@@ -17,6 +17,9 @@ from tracker.convergence import read_records, training_state
 def run_summary(run: Path, budget_hours: float | None) -> dict:
     records = read_records(run / "metrics.jsonl")
     model, info = load_checkpoint(run / "model.pt")
+    state = training_state(records, budget_hours if budget_hours is not None else info["train_config"].get("budget_hours"))
+    if state["state"] == "in progress" and state["steps"] >= info["train_config"]["steps"]:
+        state["state"] = "planned steps done, neither converged nor out of budget"
     return {
         "run": str(run),
         "model_config": model.config.to_dict(),
@@ -25,7 +28,7 @@ def run_summary(run: Path, budget_hours: float | None) -> dict:
         "planned_steps": info["train_config"]["steps"],
         "curve": [{"step": r["step"], "seconds": round(r.get("train_seconds", 0.0), 1),
                    "val_mpjpe_mm": round(r["val_mpjpe_mm"], 2)} for r in records],
-        **training_state(records, budget_hours if budget_hours is not None else info["train_config"].get("budget_hours")),
+        **state,
     }
 
 
