@@ -14,11 +14,11 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 
 import torch
 
 from benchmarks import write_report
+from cli.benchmark_cmd import streaming_latencies_ms, synthetic_stream
 from synth.rig import default_rig
 from tracker.checkpoint import load_checkpoint
 from tracker.config import DenoiserConfig
@@ -31,15 +31,7 @@ MAX_RATIO = 2.5
 
 
 def streaming_median_ms(body: Denoiser, hand: Denoiser, detections: torch.Tensor, poses: torch.Tensor) -> float:
-    tracker = Tracker(body, hand, default_rig(), 1, 1)
-    tracker.run(detections[:20], poses[:20])  # warm-up
-    tracker.reset()
-    latencies = []
-    for d, p in zip(detections, poses):
-        start = time.perf_counter()
-        tracker.step(d, p)
-        latencies.append(1000 * (time.perf_counter() - start))
-    return statistics.median(latencies)
+    return statistics.median(streaming_latencies_ms(Tracker(body, hand, default_rig(), 1, 1), detections, poses))
 
 
 def student(dim: int) -> tuple[Denoiser, Denoiser]:
@@ -56,11 +48,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", default="benchmarks/results/student_speed.json")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
-    g = torch.Generator().manual_seed(0)
-    detections = torch.rand(args.frames, 2, 56, 3, generator=g) * torch.tensor([256.0, 256.0, 1.0])
-    poses = torch.eye(4).repeat(args.frames, 2, 1, 1)
-    poses[:, :, 2, 3] = 1.7
-    poses[:, 1, 0, 3] = 0.11
+    detections, poses = synthetic_stream(args.frames)
     shipped = (load_checkpoint(SHIPPED / "body-student.pt")[0], load_checkpoint(SHIPPED / "hand-student.pt")[0])
     dims = [int(d) for d in args.dims.split(",")]
     rounds = []

@@ -229,6 +229,31 @@ def _write(prefix: str, title: str, command: str, rows: list[dict]) -> None:
     print(f"wrote {prefix}.json and {prefix}.md")
 
 
+def synthetic_stream(frames: int):
+    """(T, 2, 56, 3) random detections and (T, 2, 4, 4) camera poses of a still device:
+    what latency is measured on (it does not depend on the values)."""
+    import torch
+
+    g = torch.Generator().manual_seed(0)
+    detections = torch.rand(frames, 2, 56, 3, generator=g) * torch.tensor([256.0, 256.0, 1.0])
+    poses = torch.eye(4).repeat(frames, 2, 1, 1)
+    poses[:, :, 2, 3] = 1.7
+    poses[:, 1, 0, 3] = 0.11
+    return detections, poses
+
+
+def streaming_latencies_ms(tracker, detections, poses) -> list[float]:
+    """Sorted milliseconds of each `tracker.step` over the stream, after a 20-frame warm-up."""
+    tracker.run(detections[:20], poses[:20])
+    tracker.reset()
+    latencies = []
+    for d, p in zip(detections, poses):
+        start = time.perf_counter()
+        tracker.step(d, p)
+        latencies.append(1000 * (time.perf_counter() - start))
+    return sorted(latencies)
+
+
 def run_speed(args: argparse.Namespace) -> int:
     import torch
 
@@ -238,11 +263,7 @@ def run_speed(args: argparse.Namespace) -> int:
     directory = Path(args.checkpoints)
     torch.set_num_threads(1)  # as `rewind track` streams
     rig = default_rig()
-    g = torch.Generator().manual_seed(0)
-    detections = torch.rand(args.frames, 2, 56, 3, generator=g) * torch.tensor([256.0, 256.0, 1.0])
-    poses = torch.eye(4).repeat(args.frames, 2, 1, 1)
-    poses[:, :, 2, 3] = 1.7
-    poses[:, 1, 0, 3] = 0.11
+    detections, poses = synthetic_stream(args.frames)
     results = {}
     for name in ("student", "teacher"):
         method = _cascade(directory, f"body-{name}", f"hand-{name}")
@@ -250,18 +271,11 @@ def run_speed(args: argparse.Namespace) -> int:
             results[name] = {"missing": "no checkpoint"}
             continue
         tracker = Tracker(method.body, method.hand, rig, method.body_steps, method.hand_steps)
-        tracker.run(detections[:20], poses[:20])  # warm-up
-        tracker.reset()
-        latencies = []
-        for d, p in zip(detections, poses):
-            start = time.perf_counter()
-            tracker.step(d, p)
-            latencies.append(1000 * (time.perf_counter() - start))
+        latencies = streaming_latencies_ms(tracker, detections, poses)
         tracker.reset()
         start = time.perf_counter()
         tracker.run_offline(detections, poses)
         offline = time.perf_counter() - start
-        latencies.sort()
         results[name] = {"streaming_ms_per_frame_median": round(latencies[len(latencies) // 2], 3),
                          "streaming_ms_per_frame_p90": round(latencies[int(0.9 * len(latencies))], 3),
                          "offline_frames_per_s": round(args.frames / offline, 1),

@@ -165,7 +165,8 @@ class ClipMaker:
         self.rig = default_rig()
         self.motion_files: list[MotionFile] = [f for d in config.motion_dirs for f in motion_files(d, data_root())]
         novel = [f for f in self.motion_files if f.style in config.novel_styles or f.content in config.novel_contents]
-        familiar = [f for f in self.motion_files if f.path not in {n.path for n in novel}]
+        novel_paths = {f.path for f in novel}
+        familiar = [f for f in self.motion_files if f.path not in novel_paths]
         self._shares = {name: [f for f in familiar if share_of(f, config.motion_shares) == name]
                         for name in config.motion_shares}
         self._shares[NOVEL] = novel
