@@ -122,7 +122,7 @@ def main(argv: list[str] | None = None) -> int:
             continue
         metrics = evaluate(method, data, args.split, args.seeds, args.max_clips, detections=detections)
         rows.append({"method": label, **{k: round(v, 2) for k, v in metrics.items()}})
-        print(f"{label:70s} " + "  ".join(f"{metrics[c]:7.1f}" for c in COLUMNS))
+        print(f"{label:70s} " + "  ".join(f"{metrics[c]:7.1f}" if c in metrics else "    n/a" for c in COLUMNS))
     from body.provenance import code_version
 
     command = (f"python -m benchmarks.frontend --data {args.data} --split {args.split} --frontend {args.frontend} "
@@ -152,7 +152,7 @@ def _markdown(report: dict) -> str:
         if "missing" in row:
             lines.append(f"| {row['method']} | (no checkpoint) | | | | | |")
             continue
-        lines.append(f"| {row['method']} | " + " | ".join(f"{row[c]:.1f}" for c in (
+        lines.append(f"| {row['method']} | " + " | ".join(f"{row[c]:.1f}" if c in row else "n/a" for c in (
             "mpjpe_body", "pa_mpjpe_body", "mpjpe_hand", "pa_mpjpe_hand", "bone_err", "foot_skate")) + " |")
     return "\n".join(lines) + "\n"
 

@@ -87,16 +87,17 @@ def _load(directory: Path, name: str):
     return load_checkpoint(path) if path.is_file() else (None, None)
 
 
-def _cascade(directory: Path, body_name: str, hand_name: str | None, **kw):
-    """A Method of the body checkpoint `body_name` (cascaded with `hand_name`), or None
-    when one of them is missing."""
+def _cascade(directory: Path, body_name: str, hand_name: str | None, hand_required: bool = False, **kw):
+    """A Method of the body checkpoint `body_name` cascaded with `hand_name`; the body alone
+    when that hand model is missing (its row's hand metrics are then n/a), unless the row is
+    about the hand model (`hand_required`); None when a needed checkpoint is missing."""
     from tracker.evaluation import Method
 
     body, info = _load(directory, body_name)
-    hand, hinfo = _load(directory, hand_name) if hand_name else (None, {})
-    if body is None or (hand_name and hand is None):
+    hand, hinfo = _load(directory, hand_name) if hand_name else (None, None)
+    if body is None or (hand_required and hand is None):
         return None
-    return Method(body_name, body, hand, info.get("sample_steps", 10), hinfo.get("sample_steps", 10), **kw)
+    return Method(body_name, body, hand, info.get("sample_steps", 10), (hinfo or {}).get("sample_steps", 10), **kw)
 
 
 def _table1_rows(directory: Path, data: Path, enrolled: bool = False):
@@ -132,7 +133,8 @@ def _table1_rows(directory: Path, data: Path, enrolled: bool = False):
 def _ablation_rows(directory: Path):
     return [("No Diffusion (regression)", _cascade(directory, "body-nodiffusion", "hand-nodiffusion", deterministic=True)),
             ("Joint Body-Hand (one model, distilled)", _cascade(directory, "joint-student", None)),
-            ("Sep. Body-Hand (hands without the upper body)", _cascade(directory, "body-student", "hand-separate")),
+            ("Sep. Body-Hand (hands without the upper body)",
+             _cascade(directory, "body-student", "hand-separate", hand_required=True)),
             ("No Diffusion Distill. (one step, no teacher)", _cascade(directory, "body-onestep", "hand-onestep")),
             ("REWIND (distilled one-step student)", _cascade(directory, "body-student", "hand-student")),
             ("Multi-Step (10-step teacher)", _cascade(directory, "body-teacher", "hand-teacher"))]
@@ -194,6 +196,8 @@ def run_table(args: argparse.Namespace) -> int:
             results.append({"method": label, "missing": "no checkpoint"})
             print(f"{label:50s} (no checkpoint)")
             continue
+        if method.body is not None and method.body.config.part == "body" and method.hand is None:
+            label += " (body only: no hand model)"
         metrics = evaluate(method, args.data, split, args.seeds, args.max_clips, piece)
         row = {"method": label, **{k: round(v, 2) for k, v in metrics.items()}, "training_seeds": 1}
         if other is not None and method.body is not None:  # a baseline without models has no training seed
@@ -266,7 +270,7 @@ def run_speed(args: argparse.Namespace) -> int:
     detections, poses = synthetic_stream(args.frames)
     results = {}
     for name in ("student", "teacher"):
-        method = _cascade(directory, f"body-{name}", f"hand-{name}")
+        method = _cascade(directory, f"body-{name}", f"hand-{name}", hand_required=True)
         if method is None:
             results[name] = {"missing": "no checkpoint"}
             continue
@@ -308,7 +312,7 @@ def _end_to_end(clip_dir: str, directory: Path) -> dict:
     from tracker.inference import Tracker
 
     clip = load_clip(clip_dir)
-    method = _cascade(directory, "body-student", "hand-student")
+    method = _cascade(directory, "body-student", "hand-student", hand_required=True)
     if method is None or clip.images is None:
         return {"missing": "student checkpoints or clip images"}
     frontend = EgoFrontEnd.load()

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Trains the models of the real-motion benchmark on this CPU within a CPU-hour budget per
 # model, in resumable chunks: each run resumes from runs/NAME/model.pt, or, on a fresh
-# machine, from the resume state shipped beside its weights (NAME.resume.pt), so a run
-# survives any interruption and continues on another machine. Ships each run's best
+# machine, from the resume state shipped beside its weights (NAME.resume.pt, where it is
+# within the 20 MB a committed file may have), so a run survives any interruption. Ships each run's best
 # validation weights, its learning curve and its resume state to tracker/checkpoints/real-motion/.
 # Needs the benchmark:
 #   rewind synth dataset --out data/real-motion --config benchmarks/configs/real-motion.yaml
@@ -17,13 +17,22 @@ ONLY=${ONLY:-}
 SHIP_ONLY=${SHIP_ONLY:-}
 common=(--data "$DATA" --batch-size 16 --window 32 --lr 1e-3 --validate-every 500)
 
+MAX_SHIPPED_BYTES=$((20 * 1000 * 1000))  # a committed file's limit
+
 ship() {  # ship NAME: the run's best weights, learning curve and resume state
   local name=$1
   mkdir -p "$SHIP"
   [[ -f "$RUNS/$name/best.pt" ]] || return 0
   cp "$RUNS/$name/best.pt" "$SHIP/$name.pt"
   cp "$RUNS/$name/metrics.jsonl" "$SHIP/$name.metrics.jsonl"
-  cp "$RUNS/$name/model.pt" "$SHIP/$name.resume.pt"
+  # a resume state holds the optimiser's moments too (3x the weights): one over the limit
+  # stays in RUNS, and the run resumes from there on this machine only
+  if (( $(stat -c %s "$RUNS/$name/model.pt") <= MAX_SHIPPED_BYTES )); then
+    cp "$RUNS/$name/model.pt" "$SHIP/$name.resume.pt"
+  else
+    rm -f "$SHIP/$name.resume.pt"
+    echo "$name: resume state over 20 MB, kept in $RUNS/$name only" >&2
+  fi
 }
 
 run() {  # run NAME STEPS BUDGET_HOURS rewind-subcommand args...: train into RUNS/NAME, then ship it
@@ -42,6 +51,10 @@ run() {  # run NAME STEPS BUDGET_HOURS rewind-subcommand args...: train into RUN
 }
 
 # Budgets (wall-clock hours of the run on this 2-core machine) and the steps planned to fit
-# them, from the measured 0.12 s per step of the teacher size at batch 16 (0.135 with validation).
+# them, from measured step times at batch 16 with validation: 0.135 s for the teacher size,
+# 0.32 s for distilling the paper-size student.
 # The teacher's width (64) won an equal-time study against width 128 (scripts/teacher_size_study.sh).
 run body-teacher 55000 2.25 train --part body --size teacher --prior exemplar --prior-dropout 0.3
+# The student is the paper's size: the widest that streams within 8 ms per frame and 2.5x the
+# earlier shipped student (python -m benchmarks.student_speed). It inherits the teacher's prior.
+run body-student 22000 2.0 distill --teacher "$SHIP/body-teacher.pt" --size paper-student

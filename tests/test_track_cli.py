@@ -127,3 +127,25 @@ def test_rows_trained_with_two_seeds_report_their_mean_and_half_range(workspace)
     student = rows["REWIND (one-step student)"]
     assert student["training_seeds"] == 2 and student["mpjpe_body_half_range"] > 0
     assert "--seed-checkpoints" in report["command"] and " ± " in prefix.with_suffix(".md").read_text()
+
+
+def test_a_body_model_without_its_hand_model_is_scored_on_the_body_alone(workspace):
+    import shutil
+
+    checkpoints = workspace / "body-only"
+    checkpoints.mkdir()
+    if not (workspace / "body" / "model.pt").exists():
+        assert _train(workspace, "--out", str(workspace / "body"), "--part", "body") == 0
+    shutil.copy(workspace / "body" / "model.pt", checkpoints / "body-student.pt")
+    for table in ("table1", "ablation"):
+        prefix = workspace / f"body-only-{table}"
+        argv = ["benchmark", table, "--data", str(workspace / "data"), "--checkpoints", str(checkpoints),
+                "--split", "val", "--seeds", "1", "--out", str(prefix)]
+        assert rewind_main(argv) == 0
+        rows = {r["method"]: r for r in json.loads(prefix.with_suffix(".json").read_text())["rows"]}
+        student = rows[("REWIND (one-step student)" if table == "table1" else "REWIND (distilled one-step student)")
+                       + " (body only: no hand model)"]
+        assert student["mpjpe_body"] > 0 and "mpjpe_hand" not in student and "bone_err" not in student
+        assert "n/a" in prefix.with_suffix(".md").read_text()
+    # a row about the hand model needs it
+    assert rows["Sep. Body-Hand (hands without the upper body)"]["missing"] == "no checkpoint"

@@ -15,7 +15,7 @@ from body.identity import IdentityPrior
 from synth.dataset import FIELDS, ExemplarPool
 from tracker.baselines import mean_pose, triangulate
 from tracker.inference import Tracker
-from tracker.metrics import all_metrics
+from tracker.metrics import checked_metrics
 from tracker.networks import Denoiser
 
 
@@ -129,9 +129,11 @@ def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_c
                     parts.append(tracker.run_offline(torch.as_tensor(observed[window]),
                                                      torch.as_tensor(poses[window])).double())
                 pred = torch.cat(parts)
-            metrics = all_metrics(pred, torch.as_tensor(keypoints, dtype=torch.float64))
+            metrics, _ = checked_metrics(pred, torch.as_tensor(keypoints, dtype=torch.float64))
             for key, value in metrics.items():
-                if np.isfinite(value):  # the foot metrics of a clip whose true feet never touch the floor
+                # undefined: the foot metrics of a clip whose true feet never touch the floor,
+                # the hand metrics of a body model tracked without a hand model
+                if value is not None:
                     totals[key] = totals.get(key, 0.0) + value * len(keypoints)
                     frames[key] = frames.get(key, 0) + len(keypoints)
         runs.append({key: value / frames[key] for key, value in totals.items()})
