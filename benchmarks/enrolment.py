@@ -61,7 +61,7 @@ def baselines(body, truth: IdentityPrior, photo: Path, keypoints: str, config: F
     rest = canonicalize(body.rest_keypoints(shape)[0].double()).expand_as(true)
     prior_only = replace(config, w_2d=0.0, w_3d=0.0, w_depth=0.0, iterations=500, starts=1)
     mode = enrol([photo], truth.height_m, body, prior_only, progress=False, min_photos=1, keypoints=keypoints,
-                 cue=False)
+                 cue="none")
     mode_pose = canonicalize(mode.fit.keypoints[0].double()).expand_as(true)
     guess = body.shape_for_height(truth.height_m, body.default_shape())
     with torch.no_grad():

@@ -13,7 +13,9 @@ table, none of which fits anything to the photo's keypoints:
 - the rest pose of the 1.72 m body;
 - the prior's mode pose: the fit with no data terms, the pose the regulariser alone
   pulls towards;
-- the front-end's own 3D landmarks (MediaPipe's world landmarks) without a fit.
+- the front-end's own 3D landmarks (MediaPipe's world landmarks) without a fit;
+- the lifter's 3D cue (`enroll.lifter`) alone, from the true 2D joints and from the
+  front-end's keypoints, without a fit.
 
 **What the 3D cue is worth (`cue_study`).** The sidecar fit again, with the cue on the 12
 limb joints and the neck moved from MediaPipe's landmarks (their centre and size matched
@@ -27,8 +29,8 @@ longer side) of each front-end on the largest annotated person of each photo of
 
     python -m benchmarks.enrolment_real [--data ../shared/data] [--set NAME=VALUE ...]
 
-`--set` changes one FitConfig value (as `--set w_3d=0.3`) to try it on these photos;
-the report is then only printed unless `--out` is given.
+`--set` changes one FitConfig value (as `--set w_3d=0.3`) to try it on these photos, and
+`--cue` the fits' 3D cue; the report of a trial is only printed unless `--out` is given.
 """
 
 from __future__ import annotations
@@ -52,6 +54,7 @@ from body.models import load_body_model
 from enroll import frontends
 from enroll.enrol import enrol
 from enroll.fit import FitConfig, fit_photos
+from enroll.photos import CUES, DEFAULT_CUE, load_photo
 
 ROOT = Path(__file__).resolve().parents[1]
 HEIGHT_M = 1.72
@@ -139,7 +142,13 @@ def cue_study(body, photo, truth: np.ndarray, config: FitConfig) -> dict:
     return out
 
 
-def mpi(body, folder: Path, config: FitConfig) -> dict:
+def _cue_error(path: Path, keypoints: str, cue: str, truth: np.ndarray) -> float | None:
+    """PA-MPJPE of a 3D cue alone on the 12 limb joints; None where there is none."""
+    landmarks = load_photo(path, keypoints, cue).landmarks3d
+    return None if landmarks is None else pa_mpjpe(landmarks[OURS], truth)
+
+
+def mpi(body, folder: Path, config: FitConfig, cue: str) -> dict:
     rest = body.rest_keypoints(body.shape_for_height(HEIGHT_M, body.default_shape()))[0].numpy()
     rows = []
     for item in mpi_photos(folder):
@@ -154,7 +163,7 @@ def mpi(body, folder: Path, config: FitConfig) -> dict:
                 if mode == "sidecar":
                     (photos / (path.stem + ".keypoints.json")).write_text(json.dumps(_true_sidecar(item["part"])))
                 try:
-                    result = enrol(photos, HEIGHT_M, body, config, progress=False, min_photos=1)
+                    result = enrol(photos, HEIGHT_M, body, config, progress=False, min_photos=1, cue=cue)
                 except ValueError as e:  # no person found: scored as the rest pose
                     row[mode] = row["rest_pose"]
                     row[f"{mode}_failure"] = str(e)
@@ -164,17 +173,20 @@ def mpi(body, folder: Path, config: FitConfig) -> dict:
                 photo = result.photos[0]
                 if mode == "sidecar" and photo.landmarks3d is not None:
                     row["cue_study"] = cue_study(body, photo, item["joints"], config)
+                lifted = _cue_error(path, "sidecars" if mode == "sidecar" else "auto", "lifter", truth)
+                if lifted is not None:
+                    row[f"lifter_3d_{mode}"] = lifted
                 if mode == "photo":
                     row["front_end"] = photo.keypoint_source
-                    cue = photo.landmarks3d
-                    row["front_end_3d"] = (pa_mpjpe(cue[OURS], truth) if cue is not None
-                                           else row["rest_pose"])
+                    own = _cue_error(path, "auto", "mediapipe", truth)
+                    row["front_end_3d"] = row["rest_pose"] if own is None else own
                     prior_only = replace(config, w_2d=0.0, w_3d=0.0, w_depth=0.0)
                     mode_fit = enrol(photos, HEIGHT_M, body, prior_only, progress=False, min_photos=1)
                     row["prior_mode_pose"] = pa_mpjpe(mode_fit.fit.keypoints[0].numpy()[OURS], truth)
         rows.append(_rounded(row))
         print(rows[-1], flush=True)
-    columns = ("sidecar", "photo", "front_end_3d", "rest_pose", "prior_mode_pose")
+    columns = [c for c in ("sidecar", "photo", "front_end_3d", "lifter_3d_sidecar", "lifter_3d_photo", "rest_pose",
+                           "prior_mode_pose") if all(c in r for r in rows)]
     studied = [r["cue_study"] for r in rows if "cue_study" in r]
     study = {blend: {k: round(statistics.mean(s[blend][k] for s in studied), 1) for k in ("cue", "fit")}
              for blend in studied[0]} if studied else {}
@@ -226,21 +238,23 @@ def coco(folder: Path) -> dict:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--data", default=str(ROOT.parent / "shared" / "data"), help="the real-data folder")
-    p.add_argument("--out", help="default: benchmarks/results/enrolment_real.json; with --set, none")
+    p.add_argument("--out", help="default: benchmarks/results/enrolment_real.json; for a trial (--set, --cue), none")
     p.add_argument("--iterations", type=int, default=FitConfig().iterations, help="of each fit")
     p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help=SET_HELP)
+    p.add_argument("--cue", choices=CUES, default=DEFAULT_CUE, help="the fits' 3D cue (as enroll's --3d-cue)")
     args = p.parse_args(argv)
     overrides = fit_overrides(args.set)
     data = Path(args.data)
     torch.manual_seed(0)
     body = load_body_model("anny")
     config = replace(FitConfig(), **({"iterations": args.iterations} | overrides))  # --set has the last word
-    out = args.out or (None if args.set else str(ROOT / "benchmarks" / "results" / "enrolment_real.json"))
+    trial = args.set or args.cue != DEFAULT_CUE
+    out = args.out or (None if trial else str(ROOT / "benchmarks" / "results" / "enrolment_real.json"))
     command = " ".join(["python -m benchmarks.enrolment_real", f"--iterations {args.iterations}",
-                        *(f"--set {s}" for s in args.set)])
+                        f"--cue {args.cue}", *(f"--set {s}" for s in args.set)])
     report = {"command": command, "height_m": HEIGHT_M, "fit_config": config.to_dict(),
               "default_front_end": frontends.best_available(),
-              "mpi_inf_3dhp": mpi(body, data / "photos" / "mpi_inf_3dhp", config),
+              "cue": args.cue, "mpi_inf_3dhp": mpi(body, data / "photos" / "mpi_inf_3dhp", config, args.cue),
               "coco": coco(data / "photos" / "coco")}
     mean = report["mpi_inf_3dhp"]["mean"]
     figures = {"sidecar_pa_mpjpe_mm": mean["sidecar"], "photo_pa_mpjpe_mm": mean["photo"],

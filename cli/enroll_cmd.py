@@ -8,7 +8,7 @@ import sys
 from cli.common import CommandError, add_body_model_flags, print_json, run_guarded
 from enroll import MIN_PHOTOS
 from enroll.fit import FitConfig
-from enroll.photos import KEYPOINT_SOURCES
+from enroll.photos import CUES, DEFAULT_CUE, KEYPOINT_SOURCES
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -44,8 +44,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="where keypoints come from: sidecar files, a front-end (mediapipe, or the toolkit's "
                         "photo network), or (auto, the default) the sidecars of each photo that has them and "
                         "the best installed front-end for the others")
-    p.add_argument("--no-3d-cue", action="store_true",
-                   help="with sidecar keypoints, do not run MediaPipe for its 3D landmarks as the fit's 3D cue")
+    p.add_argument("--3d-cue", dest="cue", choices=CUES, default=DEFAULT_CUE,
+                   help=f"the fit's 3D cue where no depth sidecar is given: MediaPipe's 3D landmarks (also for "
+                        f"sidecar keypoints, when its person is the sidecar's), the 2D keypoints lifted to 3D by "
+                        f"the shipped lifter, or none; auto: MediaPipe's where it gives one, else the lifter's "
+                        f"(default {DEFAULT_CUE})")
     p.add_argument("--iterations", type=int, default=FitConfig.iterations,
                    help=f"optimiser iterations of the fit after its starting headings (default {FitConfig.iterations})")
     p.add_argument("--min-photos", type=int, default=MIN_PHOTOS, metavar="N",
@@ -76,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
     body = load_body_model(args.body_model, args.model_dir)
     result = enrol(photos, args.height, body, replace(FitConfig(), iterations=args.iterations),
                    progress=not args.json, keypoints=args.keypoints, min_photos=args.min_photos,
-                   cue=not args.no_3d_cue)
+                   cue=args.cue)
     if args.report:
         from enroll.report import draw_report
 

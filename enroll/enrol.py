@@ -18,7 +18,7 @@ from enroll import MIN_PHOTOS
 from enroll.body_prior import BodyPrior
 from enroll.exemplars import choose_exemplars
 from enroll.fit import FitConfig, FitResult, fit_photos
-from enroll.photos import Photo, PhotoError, load_photo, photo_files
+from enroll.photos import DEFAULT_CUE, Photo, PhotoError, load_photo, photo_files
 
 log = logging.getLogger(__name__)
 
@@ -41,7 +41,7 @@ def check_height(height_m: float) -> None:
         raise EnrolmentError(f"height {height_m} m: expected a standing height in metres between {lo} and {hi}")
 
 
-def load_usable(paths: list[Path], keypoints: str, min_photos: int, cue: bool = True
+def load_usable(paths: list[Path], keypoints: str, min_photos: int, cue: str = DEFAULT_CUE
                 ) -> tuple[list[Photo], list[str]]:
     """The photos enrolment can use, and why each other one is skipped (a message naming
     its file); EnrolmentError when fewer than `min_photos` remain."""
@@ -62,7 +62,7 @@ def load_usable(paths: list[Path], keypoints: str, min_photos: int, cue: bool = 
 
 def enrol(photos: str | Path | list[Path], height_m: float, body=None, config: FitConfig = FitConfig(),
           progress: bool = True, keypoints: str = "auto", min_photos: int = MIN_PHOTOS,
-          cue: bool = True) -> Enrolment:
+          cue: str = DEFAULT_CUE) -> Enrolment:
     """Fit the person of `photos` (a folder or a list of image files) of the given height;
     nothing is written anywhere. `keypoints`, `cue`: where each photo's keypoints and 3D
     cue come from (see `enroll.photos.load_photo`)."""

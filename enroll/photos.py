@@ -15,9 +15,10 @@ it:
   small depth range of a body is an affine relative depth. A depth map is never guessed
   to be a disparity, as a wrong guess would turn the body front to back.
 
-With sidecar keypoints and no depth sidecar, the MediaPipe front-end (where installed)
-still gives its 3D landmarks as the fit's 3D cue, when the person it finds is the
-sidecar's (their keypoints agree within `CUE_AGREEMENT` of the person's size).
+The fit's 3D cue, where no depth sidecar is given: with sidecar keypoints too, the
+MediaPipe front-end's 3D landmarks (where installed, and when the person it finds is the
+sidecar's: their keypoints agree within `CUE_AGREEMENT` of the person's size), else the
+photo's 2D keypoints lifted to 3D by the shipped lifter (`enroll.lifter`).
 
 Sidecars refer to the photo as displayed: its EXIF orientation applied, as viewers and
 detectors show it. The size and intrinsics are those of the displayed photo too.
@@ -51,6 +52,8 @@ DEFAULT_FOCAL_35MM = 28.0
 KEYPOINT_SOURCES = ("auto", "sidecars", "mediapipe", "network")
 CUE_AGREEMENT = 0.15  # median keypoint distance, as a share of the person box's longer side
 MIN_KEYPOINTS = 6  # scored keypoints a photo needs to constrain a pose
+CUES = ("auto", "mediapipe", "lifter", "none")  # where the fit's 3D cue comes from
+DEFAULT_CUE = "auto"
 MAX_PHOTO_PIXELS = 2**24  # decoded at most (48 MB as RGB)
 NETWORK_PIXELS = 2**22  # the photo network's input is a 192 x 144 crop: more is never needed
 # EXIF tags
@@ -203,16 +206,21 @@ def read_depth(path: Path, width: int, height: int, disparity: bool = False) -> 
     return -depth if disparity else depth
 
 
-def load_photo(path: str | Path, keypoints: str = "auto", cue: bool = True) -> Photo:
+def load_photo(path: str | Path, keypoints: str = "auto", cue: str = DEFAULT_CUE) -> Photo:
     """One photo with its keypoints, 3D cue and depth; PhotoError naming the file when it
     cannot be used. `keypoints`: "sidecars" reads them from the files beside it,
     "mediapipe" or "network" runs that front-end, "auto" reads the sidecars when there
-    are any, else runs the best front-end installed. `cue`: take a 3D cue from MediaPipe
-    for sidecar keypoints too (see the module's docstring)."""
+    are any, else runs the best front-end installed. `cue` (one of `CUES`; none with a
+    depth sidecar): "mediapipe" takes the front-end's 3D landmarks (for sidecar
+    keypoints, MediaPipe's where installed and its person is the sidecar's), "lifter"
+    lifts the photo's 2D keypoints (`enroll.lifter`), "auto" the first of the two that
+    gives one."""
     from enroll import frontends
 
     if keypoints not in KEYPOINT_SOURCES:
         raise ValueError(f"keypoints {keypoints!r}: expected one of {', '.join(KEYPOINT_SOURCES)}")
+    if cue not in CUES:
+        raise ValueError(f"cue {cue!r}: expected one of {', '.join(CUES)}")
     if keypoints in frontends.PREFERENCE and not frontends.available(keypoints):
         raise ValueError(f"the {keypoints} front-end is not installed (see the README's set-up)")
     path = Path(path)
@@ -231,7 +239,7 @@ def load_photo(path: str | Path, keypoints: str = "auto", cue: bool = True) -> P
             raise PhotoError(f"{path.name}: both {both[0].name} and {both[1].name} given; keep one")
         depth = read_depth(both[0], width, height, disparity=both[0] is depth_files[1]) if both else None
         estimate = None
-        if cue and depth is None and frontends.available("mediapipe"):
+        if cue in ("auto", "mediapipe") and depth is None and frontends.available("mediapipe"):
             estimate = _cue_for(path, points, width)
         source = "sidecar"
     else:
@@ -243,7 +251,11 @@ def load_photo(path: str | Path, keypoints: str = "auto", cue: bool = True) -> P
         points, depth, source = estimate.keypoints, estimate.depth, front_end
     focal_source = "exif" if focal else "default"
     focal = focal or _default_focal(width, height)
-    landmarks3d = None if estimate is None else estimate.landmarks3d
+    landmarks3d = estimate.landmarks3d if cue in ("auto", "mediapipe") and estimate is not None else None
+    if landmarks3d is None and cue in ("auto", "lifter") and depth is None:
+        from enroll.lifter import lift
+
+        landmarks3d = lift(points, focal, width, height)
     mask = None if estimate is None or use_sidecars else estimate.mask  # a sidecar photo's own size may differ
     return Photo(path, width, height, focal, focal_source, points, depth, source, landmarks3d, mask)
 

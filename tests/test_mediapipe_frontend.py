@@ -86,12 +86,29 @@ def test_sidecar_keypoints_take_mediapipe_s_3d_cue_only_for_the_same_person(tmp_
     (tmp_path / "a.keypoints.json").write_text(json.dumps(sidecar))
     photo = load_photo(tmp_path / "a.jpg")
     assert photo.keypoint_source == "sidecar" and photo.landmarks3d is not None
-    assert load_photo(tmp_path / "a.jpg", cue=False).landmarks3d is None
+    assert load_photo(tmp_path / "a.jpg", cue="none").landmarks3d is None
     # the sidecar's person moved far away: MediaPipe's person is someone else
     points = np.asarray(sidecar["keypoints"], dtype=float).reshape(-1, 3)
     points[:, 0] += 300
     (tmp_path / "a.keypoints.json").write_text(json.dumps({"keypoints": points.tolist()}))
-    assert load_photo(tmp_path / "a.jpg").landmarks3d is None
+    assert load_photo(tmp_path / "a.jpg", cue="mediapipe").landmarks3d is None
+
+
+@needs_mediapipe
+def test_the_auto_cue_is_mediapipe_s_where_it_gives_one_else_the_lifter_s(tmp_path):
+    from enroll.lifter import BODY
+
+    shutil.copy(SAMPLES / "photo-03.jpg", tmp_path / "a.jpg")
+    sidecar = json.loads((SAMPLES / "photo-03.keypoints.json").read_text())
+    (tmp_path / "a.keypoints.json").write_text(json.dumps(sidecar))
+    auto = load_photo(tmp_path / "a.jpg").landmarks3d
+    assert np.array_equal(auto, load_photo(tmp_path / "a.jpg", cue="mediapipe").landmarks3d, equal_nan=True)
+    points = np.asarray(sidecar["keypoints"], dtype=float).reshape(-1, 3)
+    points[:, 0] += 300  # someone else than MediaPipe's person
+    (tmp_path / "a.keypoints.json").write_text(json.dumps({"keypoints": points.tolist()}))
+    fallback = load_photo(tmp_path / "a.jpg").landmarks3d
+    assert np.isfinite(fallback[list(BODY)]).all()
+    assert np.array_equal(fallback, load_photo(tmp_path / "a.jpg", cue="lifter").landmarks3d, equal_nan=True)
 
 
 @needs_mediapipe
