@@ -18,9 +18,9 @@ table, none of which fits anything to the photo's keypoints:
   front-end's keypoints, without a fit.
 
 **What the 3D cue is worth (`cue_study`).** The sidecar fit again, with the cue on the 12
-limb joints and the neck moved from MediaPipe's landmarks (their centre and size matched
-to the truth's, as L_3D does) a share `1 - blend` of the way to the true 3D joints:
-blend 0 fits to the truth, blend 1 to MediaPipe. It shows how the fit's error follows
+limb joints and the neck moved from the fit's cue (MediaPipe's landmarks; the lifter's with
+`--cue lifter`; their centre and size matched to the truth's, as L_3D does) a share
+`1 - blend` of the way to the true 3D joints: blend 0 fits to the truth, blend 1 to the cue. It shows how the fit's error follows
 the cue's, so what cue the targets need.
 
 **2D (COCO).** Body PCK@0.1 (12 limb joints, threshold a share of the person box's
@@ -116,13 +116,13 @@ def _true_sidecar(part: np.ndarray) -> dict:
     return {"layout": "rewind", "keypoints": keypoints.round(2).tolist()}
 
 
-def blended_cue(mediapipe: np.ndarray, truth: np.ndarray, blend: float) -> np.ndarray:
+def blended_cue(landmarks: np.ndarray, truth: np.ndarray, blend: float) -> np.ndarray:
     """(56, 3) cue with the 12 limb joints and the neck `blend` of the way from the truth
-    (17, 3) to MediaPipe's landmarks (56, 3), the latter's centre and size matched to the
+    (17, 3) to the cue's landmarks (56, 3), the latter's centre and size matched to the
     truth's; NaN elsewhere."""
     ours, theirs = OURS + [skeleton.INDEX["neck"]], list(LIMBS) + [1]
-    m, t = mediapipe[ours], truth[theirs]
-    cue = np.full_like(mediapipe, np.nan)
+    m, t = landmarks[ours], truth[theirs]
+    cue = np.full_like(landmarks, np.nan)
     if not np.isfinite(m).all():
         return cue
     m, centre = m - m.mean(0), t.mean(0)
