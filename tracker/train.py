@@ -236,6 +236,8 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
             terms = training_losses(wrapped, batch_inputs(batch, rig, model_config), schedule, config, step, teacher)
             optimiser.zero_grad()
             terms["total"].backward()
+            if config.max_grad_norm is not None:
+                torch.nn.utils.clip_grad_norm_(model.parameters(), config.max_grad_norm)
             optimiser.step()
             step += 1
             seconds = time.time() - started
