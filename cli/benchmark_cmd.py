@@ -163,10 +163,8 @@ def _length_rows(directory: Path):
             for how, piece in ((f"{LENGTH_PIECE}-frame pieces", LENGTH_PIECE), ("1960 frames whole", None))]
 
 
-TITLES = {"table1": "Table 1a (synthetic test split, mm)",
-          "ablation": "Table 2: ablations (synthetic test split, mm)",
-          "exemplars": "Exemplar count (synthetic test split, mm)",
-          "length": "Length generalisation (196 vs 1960 frames, mm)"}
+TITLES = {"table1": "Table 1a", "ablation": "Table 2: ablations", "exemplars": "Exemplar count",
+          "length": "Length generalisation (196 vs 1960 frames)"}
 
 
 def run_table(args: argparse.Namespace) -> int:
@@ -212,7 +210,8 @@ def run_table(args: argparse.Namespace) -> int:
                + (f" --seed-checkpoints {_shown(args.seed_checkpoints)}" if args.seed_checkpoints else "")
                + (f" --split {args.split}" if args.table != "length" else "") + f" --seeds {args.seeds}"
                + (f" --max-clips {args.max_clips}" if args.max_clips else ""))
-    _write(args.out, TITLES[args.table], command, results)
+    split = "test_long" if args.table == "length" else args.split
+    _write(args.out, f"{TITLES[args.table]} ({split} split of {args.data}, mm)", command, results)
     return 0
 
 

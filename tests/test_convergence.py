@@ -24,3 +24,10 @@ def test_a_resumed_run_counts_each_step_once(tmp_path):
     log.write_text('{"step": 100, "val_mpjpe_mm": 9.0}\n{"step": 200, "val_mpjpe_mm": 8.0}\n'
                    '{"step": 200, "val_mpjpe_mm": 7.0}\n{"step": 150, "simple": 1.0}\n')
     assert [(r["step"], r["val_mpjpe_mm"]) for r in read_records(log)] == [(100, 9.0), (200, 7.0)]
+
+
+def test_a_run_that_diverged_after_its_best_is_unstable_not_converged():
+    state = training_state(_records([100, 70, 59, 158, 120, 90, 64]))  # best 59, latest 64
+    assert state["state"] == "unstable" and state["latest_val_mpjpe_mm"] == 64
+    # back at its best after the spike: the tail rule decides again
+    assert training_state(_records([100, 70, 59, 158, 120, 90, 59.5]))["state"] == "converged"
