@@ -36,7 +36,8 @@ ship() {  # ship NAME: the run's best weights, learning curve and resume state
 }
 
 run() {  # run NAME STEPS BUDGET_HOURS rewind-subcommand args...: train into RUNS/NAME, then ship it
-  local name=$1 steps=$2 hours=$3; shift 3
+  # (the run's own args come after the common ones, so they override them)
+  local name=$1 steps=$2 hours=$3 command=$4; shift 4
   [[ -z "$ONLY" || "$name" == *"$ONLY"* ]] || return 0
   if [[ -z "$SHIP_ONLY" ]]; then
     mkdir -p "$RUNS/$name"
@@ -45,7 +46,7 @@ run() {  # run NAME STEPS BUDGET_HOURS rewind-subcommand args...: train into RUN
       cp "$SHIP/$name.pt" "$RUNS/$name/best.pt"
       cp "$SHIP/$name.metrics.jsonl" "$RUNS/$name/metrics.jsonl"
     fi
-    rewind "$@" --steps "$steps" --budget-hours "$hours" --out "$RUNS/$name" "${common[@]}"
+    rewind "$command" "${common[@]}" --steps "$steps" --budget-hours "$hours" --out "$RUNS/$name" "$@"
   fi
   ship "$name"
 }
@@ -57,4 +58,6 @@ run() {  # run NAME STEPS BUDGET_HOURS rewind-subcommand args...: train into RUN
 run body-teacher 55000 2.25 train --part body --size teacher --prior exemplar --prior-dropout 0.3
 # The student is the paper's size: the widest that streams within 8 ms per frame and 2.5x the
 # earlier shipped student (python -m benchmarks.student_speed). It inherits the teacher's prior.
-run body-student 22000 2.0 distill --teacher "$SHIP/body-teacher.pt" --size paper-student
+# Its first run, at lr 1e-3 without gradient clipping, diverged after step 10,000; this one
+# clips the gradient (the default now) and halves the learning rate.
+run body-student 22000 2.0 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 5e-4
