@@ -54,6 +54,7 @@ from body.models import load_body_model
 from enroll import frontends
 from enroll.enrol import enrol
 from enroll.fit import FitConfig, fit_photos
+from enroll.lifter import lift
 from enroll.photos import CUES, DEFAULT_CUE, load_photo
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -142,9 +143,8 @@ def cue_study(body, photo, truth: np.ndarray, config: FitConfig) -> dict:
     return out
 
 
-def _cue_error(path: Path, keypoints: str, cue: str, truth: np.ndarray) -> float | None:
+def _cue_error(landmarks: np.ndarray | None, truth: np.ndarray) -> float | None:
     """PA-MPJPE of a 3D cue alone on the 12 limb joints; None where there is none."""
-    landmarks = load_photo(path, keypoints, cue).landmarks3d
     return None if landmarks is None else pa_mpjpe(landmarks[OURS], truth)
 
 
@@ -173,12 +173,14 @@ def mpi(body, folder: Path, config: FitConfig, cue: str) -> dict:
                 photo = result.photos[0]
                 if mode == "sidecar" and photo.landmarks3d is not None:
                     row["cue_study"] = cue_study(body, photo, item["joints"], config)
-                lifted = _cue_error(path, "sidecars" if mode == "sidecar" else "auto", "lifter", truth)
+                # the lifter on the keypoints the fit had (those of the sidecar or the front-end)
+                lifted = _cue_error(lift(photo.keypoints, photo.focal_px, photo.width, photo.height), truth)
                 if lifted is not None:
                     row[f"lifter_3d_{mode}"] = lifted
                 if mode == "photo":
                     row["front_end"] = photo.keypoint_source
-                    own = _cue_error(path, "auto", "mediapipe", truth)
+                    own = _cue_error(photo.landmarks3d if cue == "mediapipe" else
+                                     load_photo(path, "auto", "mediapipe").landmarks3d, truth)
                     row["front_end_3d"] = row["rest_pose"] if own is None else own
                     prior_only = replace(config, w_2d=0.0, w_3d=0.0, w_depth=0.0)
                     mode_fit = enrol(photos, HEIGHT_M, body, prior_only, progress=False, min_photos=1)

@@ -61,3 +61,16 @@ def heading_rotation(forward: torch.Tensor) -> torch.Tensor:
     zero, one = torch.zeros_like(s), torch.ones_like(s)
     rows = [torch.stack([c, s, zero], -1), torch.stack([-s, c, zero], -1), torch.stack([zero, zero, one], -1)]
     return torch.stack(rows, dim=-2)
+
+
+def ray_rotation(direction: torch.Tensor) -> torch.Tensor:
+    """(..., 3) directions (any length) -> (..., 3, 3) the smallest rotations taking the
+    optical axis +z onto them (Rodrigues with the axis z x d left unnormalised: R = I + K +
+    K^2 / (1 + cos); defined everywhere but at d = -z)."""
+    x, y, z = torch.nn.functional.normalize(direction, dim=-1).unbind(-1)
+    zero = torch.zeros_like(x)
+    k = torch.stack([torch.stack([zero, zero, x], -1),
+                     torch.stack([zero, zero, y], -1),
+                     torch.stack([-x, -y, zero], -1)], -2)  # skew(z x d), z x d = (-y, x, 0)
+    eye = torch.eye(3, dtype=direction.dtype).expand_as(k)
+    return eye + k + k @ k / (1 + z)[..., None, None]

@@ -25,6 +25,7 @@ import torch
 from torch import nn
 
 from body import skeleton
+from body.geometry import ray_rotation
 
 LIFTER_FILE = Path(__file__).resolve().parent / "priors" / "lifter.pt"
 BODY = list(skeleton.BODY)  # the 16 body keypoints, lifted together
@@ -43,19 +44,6 @@ class LifterConfig:
         return cls(**data)
 
 
-def ray_rotation(direction: torch.Tensor) -> torch.Tensor:
-    """(..., 3) unit directions -> (..., 3, 3) the smallest rotations taking the optical
-    axis +z onto them (Rodrigues, with the axis z x d left unnormalised: R = I + K +
-    K^2 / (1 + cos); defined everywhere but at d = -z)."""
-    x, y, z = direction.unbind(-1)
-    zero = torch.zeros_like(x)
-    k = torch.stack([torch.stack([zero, zero, x], -1),
-                     torch.stack([zero, zero, y], -1),
-                     torch.stack([-x, -y, zero], -1)], -2)  # skew(z x d), z x d = (-y, x, 0)
-    eye = torch.eye(3, dtype=direction.dtype).expand_as(k)
-    return eye + k + k @ k / (1 + z)[..., None, None]
-
-
 def normalise(rays: torch.Tensor, present: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     """rays (B, 16, 2): image coordinates over the focal length, (u - cx) / f; present
     (B, 16) bool. -> inputs (B, 16, 2) (0 where absent), the rotation R (B, 3, 3) from the
@@ -63,7 +51,7 @@ def normalise(rays: torch.Tensor, present: torch.Tensor) -> tuple[torch.Tensor, 
     w = present.to(rays.dtype)[..., None]
     count = w.sum(1).clamp(min=1)
     centre = (rays * w).sum(1) / count
-    rotation = ray_rotation(nn.functional.normalize(torch.cat([centre, torch.ones_like(centre[:, :1])], -1), dim=-1))
+    rotation = ray_rotation(torch.cat([centre, torch.ones_like(centre[:, :1])], -1))
     virtual = torch.cat([rays, torch.ones_like(rays[..., :1])], -1) @ rotation  # rows: R^T d
     xy = virtual[..., :2] / virtual[..., 2:]
     xy = xy - (xy * w).sum(1, keepdim=True) / count[:, None]

@@ -10,8 +10,9 @@ both legs, as in sitting on the floor), its arms and legs turned about the shoul
 hip, and the whole body tilted, each at random (poses the capture lacks), and seen from
 any heading, from below the hips to well above the head, at 1.8 to 7 m, with a little
 roll; its 2D keypoints get noise, outliers and missing keypoints. The best validation
-weights (PA-MPJPE on the val split's poses under fixed random views) are written with
-the command, data and code version that made them.
+weights (PA-MPJPE on the val split's poses under fixed random views, beside that of the
+training poses' mean pose, which ignores the input) are written with the command, data
+and code version that made them.
 """
 
 from __future__ import annotations
@@ -145,10 +146,20 @@ def pa_mpjpe_mm(lifter: Lifter, camera: torch.Tensor, rays: torch.Tensor, presen
     return float((procrustes_align(pred.double(), camera.double()) - camera).norm(dim=-1).mean() * 1000)
 
 
+def mean_pose_pa_mpjpe_mm(poses: torch.Tensor, camera: torch.Tensor) -> float:
+    """The baseline that ignores the 2D input: the training poses' mean (heading removed),
+    aligned onto each camera-frame pose (B, 16, 3) by the best similarity."""
+    from body.identity import canonicalize
+
+    mean = canonicalize(poses).mean(0).expand_as(camera)
+    return float((procrustes_align(mean.double(), camera.double()) - camera).norm(dim=-1).mean() * 1000)
+
+
 def train(data: Path, steps: int, batch_size: int, lr: float, frame_step: int, seed: int, out: Path,
           config: LifterConfig, command: str, validate_every: int = 1000, progress: bool = True) -> dict:
     """Trains a lifter, writing its best validation weights to `out`; -> the best
-    validation PA-MPJPE and the curve (step 0: the untrained lifter)."""
+    validation PA-MPJPE, that of the mean pose (which ignores the input) and the curve
+    (step 0: the untrained lifter)."""
     from body.progress import progress_bar
     from body.provenance import code_version
 
@@ -159,6 +170,7 @@ def train(data: Path, steps: int, batch_size: int, lr: float, frame_step: int, s
     val_poses = load_poses(data, "val", 8)
     val_camera = random_views(val_poses, val_g)
     val_rays, val_present = observe(val_camera, val_g)
+    baseline = round(mean_pose_pa_mpjpe_mm(poses, val_camera), 2)
     lifter = Lifter(config)
     optimiser = torch.optim.AdamW(lifter.parameters(), lr=lr, weight_decay=1e-4)
     schedule = torch.optim.lr_scheduler.OneCycleLR(optimiser, lr, total_steps=steps, pct_start=0.05)
@@ -183,12 +195,12 @@ def train(data: Path, steps: int, batch_size: int, lr: float, frame_step: int, s
                 best = val
                 meta = {"command": command, "code_version": code_version(), "data": str(data),
                         "train_poses": len(poses), "val_poses": len(val_poses), "step": step,
-                        "val_pa_mpjpe_mm": round(val, 2), "curve": curve,
+                        "val_pa_mpjpe_mm": round(val, 2), "val_mean_pose_pa_mpjpe_mm": baseline, "curve": curve,
                         "licence": "learnt from the Bandai Namco Research Motiondataset (CC BY-NC 4.0): "
                                    "non-commercial use only"}
                 out.parent.mkdir(parents=True, exist_ok=True)
                 lifter.save(out, meta)
-    return {"best_val_pa_mpjpe_mm": round(best, 2), "curve": curve}
+    return {"best_val_pa_mpjpe_mm": round(best, 2), "val_mean_pose_pa_mpjpe_mm": baseline, "curve": curve}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -30,8 +30,10 @@ from functools import lru_cache
 
 import cv2
 import numpy as np
+import torch
 
 from body import skeleton
+from body.geometry import ray_rotation
 from body.layouts import LAYOUTS
 from enroll.frontends import NoPersonError, PhotoEstimate
 
@@ -39,19 +41,6 @@ BOX_MARGIN = 0.25  # of the landmarks' box's longer side, on each side
 CROP_SHARE = 0.6  # the side of the search crops, as a share of the photo's
 MASK_THRESHOLD = 0.5
 _LAYOUT = LAYOUTS["mediapipe_holistic75"]
-
-
-def ray_rotation(direction: np.ndarray) -> np.ndarray:
-    """(3,) -> (3, 3) the smallest rotation taking the optical axis +z onto `direction`."""
-    d = direction / np.linalg.norm(direction)
-    z = np.array([0.0, 0.0, 1.0])
-    axis = np.cross(z, d)
-    s, c = np.linalg.norm(axis), float(z @ d)
-    if s < 1e-12:
-        return np.eye(3)
-    k = axis / s
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + s * K + (1 - c) * K @ K
 
 
 def _landmarks(landmarks, width: int, height: int, x0: float, y0: float) -> np.ndarray:
@@ -145,7 +134,7 @@ class MediaPipeFrontEnd:
         hips = keypoints[[i["left_hip"], i["right_hip"]], :2].mean(0)
         f = focal_px or float(max(width, height))
         ray = np.array([hips[0] - (width - 1) / 2, hips[1] - (height - 1) / 2, f])
-        world = world @ ray_rotation(ray).T
+        world = world @ ray_rotation(torch.as_tensor(ray, dtype=torch.float64)).numpy().T
         landmarks3d = _LAYOUT.positions_to_rewind(np.concatenate([world, np.full((42, 3), np.nan)]))
 
         mask = None

@@ -35,3 +35,13 @@ def test_heading_rotation_turns_forward_onto_minus_y_about_the_vertical():
     turned = (rot @ forward[..., None])[..., 0]
     assert torch.allclose(turned[:, 0], torch.zeros(3, dtype=torch.float64), atol=1e-12)
     assert (turned[:, 1] < 0).all() and torch.allclose(turned[:, 2], forward[:, 2])
+
+
+def test_the_ray_rotation_turns_the_optical_axis_onto_each_ray():
+    rays = torch.tensor([[0.3, -0.2, 1.0], [0.0, 0.0, 2.0], [-0.9, 0.1, 0.4]], dtype=torch.float64)
+    r = geometry.ray_rotation(rays)
+    assert torch.allclose(r @ torch.tensor([0.0, 0.0, 1.0], dtype=torch.float64),
+                          torch.nn.functional.normalize(rays, dim=-1))
+    assert torch.allclose(r @ r.transpose(-1, -2), torch.eye(3, dtype=torch.float64).expand(3, 3, 3))
+    assert torch.allclose(torch.linalg.det(r), torch.ones(3, dtype=torch.float64))
+    assert torch.allclose(r[1], torch.eye(3, dtype=torch.float64))  # already on the axis

@@ -7,7 +7,7 @@ import torch
 
 from body import skeleton
 from body.geometry import procrustes_align
-from enroll.lifter import BODY, Lifter, LifterConfig, lift, normalise, ray_rotation, to_camera
+from enroll.lifter import BODY, Lifter, LifterConfig, lift, normalise, to_camera
 from enroll.lifter_train import LEGS, UPPER, _turned, augment, observe, random_views, target, train
 
 
@@ -24,13 +24,6 @@ def _poses(n: int, seed: int = 0, augmented: bool = True) -> torch.Tensor:
             rest[k] = torch.tensor([-x if name.startswith("right") else x, y, z])
     rest = rest.expand(n, -1, -1)
     return augment(rest, torch.Generator().manual_seed(seed)) if augmented else rest
-
-
-def test_the_ray_rotation_takes_the_optical_axis_onto_each_direction():
-    d = torch.nn.functional.normalize(torch.tensor([[0.3, -0.2, 1.0], [0.0, 0.0, 1.0], [-0.9, 0.1, 0.4]]), dim=-1)
-    r = ray_rotation(d)
-    assert torch.allclose(r @ torch.tensor([0.0, 0.0, 1.0]), d, atol=1e-6)
-    assert torch.allclose(r @ r.transpose(-1, -2), torch.eye(3).expand(3, 3, 3), atol=1e-6)
 
 
 def test_normalised_inputs_do_not_depend_on_where_the_camera_points():
@@ -92,9 +85,10 @@ def test_a_short_training_run_learns_depth_and_writes_a_loadable_lifter(tmp_path
         keypoints[:, 0, BODY] = _poses(n, seed).numpy()
         np.save(shard / "keypoints.npy", keypoints)
     out = tmp_path / "lifter.pt"
-    result = train(tmp_path / "data", 300, 64, 2e-3, 1, 0, out, LifterConfig(width=64, blocks=1), "test",
-                   validate_every=100, progress=False)
+    result = train(tmp_path / "data", 1200, 64, 2e-3, 1, 0, out, LifterConfig(width=64, blocks=1), "test",
+                   validate_every=400, progress=False)
     assert result["best_val_pa_mpjpe_mm"] < 0.7 * result["curve"][0]["val_pa_mpjpe_mm"]
+    assert result["best_val_pa_mpjpe_mm"] < result["val_mean_pose_pa_mpjpe_mm"]  # it reads the 2D input
     lifter = Lifter.load(out)
     assert lifter.config.width == 64 and not lifter.training
     assert torch.load(out, weights_only=True)["meta"]["command"] == "test"

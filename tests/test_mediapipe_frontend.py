@@ -39,16 +39,6 @@ def test_positions_map_like_keypoints_and_are_unknown_where_the_layout_has_none(
     assert np.isnan(mapped[skeleton.INDEX["left_toe"]]).all() and np.isnan(mapped[16:]).all()
 
 
-def test_the_ray_rotation_turns_the_optical_axis_onto_the_ray():
-    from enroll.mediapipe_frontend import ray_rotation
-
-    ray = np.array([0.3, -0.2, 1.0])
-    R = ray_rotation(ray)
-    assert R @ [0, 0, 1] == pytest.approx(ray / np.linalg.norm(ray))
-    assert R @ R.T == pytest.approx(np.eye(3)) and np.linalg.det(R) == pytest.approx(1.0)
-    assert ray_rotation(np.array([0.0, 0.0, 2.0])) == pytest.approx(np.eye(3))
-
-
 @needs_mediapipe
 def test_mediapipe_finds_the_person_of_a_photo_with_keypoints_3d_landmarks_and_a_mask():
     path = SAMPLES / "photo-00.jpg"
