@@ -110,6 +110,16 @@ def test_a_checkpoint_rebuilds_the_model_from_its_file_alone(tmp_path):
         assert torch.equal(loaded(x, obs, cam, k, upper, prior)[0], model(x, obs, cam, k, upper, prior)[0])
 
 
+def test_a_half_precision_checkpoint_is_smaller_and_loads_as_float32(tmp_path):
+    model = tiny()
+    save_checkpoint(tmp_path / "full.pt", model)
+    save_checkpoint(tmp_path / "half.pt", model, half=True)
+    assert (tmp_path / "half.pt").stat().st_size < 0.7 * (tmp_path / "full.pt").stat().st_size
+    loaded, _ = load_checkpoint(tmp_path / "half.pt")
+    for (name, p), q in zip(model.state_dict().items(), loaded.state_dict().values()):
+        assert q.dtype == p.dtype and torch.allclose(q, p, rtol=1e-3, atol=1e-4), name
+
+
 def test_the_head_height_reaches_a_model_that_takes_it_and_only_then():
     x, obs, cam, k, _ = inputs(tiny())
     higher = cam.clone()

@@ -13,11 +13,14 @@ FORMAT = "rewind.checkpoint/1"
 __all__ = ["command_line", "load_checkpoint", "save_checkpoint"]
 
 
-def save_checkpoint(path: str | Path, model: Denoiser, **extra: Any) -> None:
+def save_checkpoint(path: str | Path, model: Denoiser, half: bool = False, **extra: Any) -> None:
     """Atomically write weights, the model config, and provenance (`extra`: training
-    config, step, optimiser state, data, code version...)."""
-    save_payload(path, {"format": FORMAT, "model_config": model.config.to_dict(), "state_dict": model.state_dict(),
-                        **extra})
+    config, step, optimiser state, data, code version...). `half`: the floating weights as
+    float16, for files that are shipped (half the size; loading casts them back)."""
+    state = model.state_dict()
+    if half:
+        state = {k: v.half() if v.is_floating_point() else v for k, v in state.items()}
+    save_payload(path, {"format": FORMAT, "model_config": model.config.to_dict(), "state_dict": state, **extra})
 
 
 def load_checkpoint(path: str | Path) -> tuple[Denoiser, dict[str, Any]]:

@@ -253,7 +253,9 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
                     record.update(validate(model, val_loader, rig, schedule, sample_steps, config.seed))
                     if record["val_mpjpe_mm"] < best:
                         best = record["val_mpjpe_mm"]
-                        save_checkpoint(out / "best.pt", model, step=step, val_mpjpe_mm=best, **provenance)
+                        # the file that is shipped: float16 weights
+                        save_checkpoint(out / "best.pt", model, half=True, step=step, val_mpjpe_mm=best,
+                                        **provenance)
                 with log.open("a") as f:
                     f.write(json.dumps(record) + "\n")
             if rank == 0 and (step % config.checkpoint_every == 0 or step == config.steps or out_of_budget):
