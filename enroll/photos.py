@@ -46,13 +46,14 @@ import numpy as np
 
 from body.cameras.pinhole import FULL_FRAME_DIAGONAL_MM
 from body.layouts import LayoutError, detect_layout
+from enroll.cues import mean_cue
 
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".bmp", ".webp")
 DEFAULT_FOCAL_35MM = 28.0
 KEYPOINT_SOURCES = ("auto", "sidecars", "mediapipe", "network")
 CUE_AGREEMENT = 0.15  # median keypoint distance, as a share of the person box's longer side
 MIN_KEYPOINTS = 6  # scored keypoints a photo needs to constrain a pose
-CUES = ("auto", "mediapipe", "lifter", "none")  # where the fit's 3D cue comes from
+CUES = ("auto", "both", "mediapipe", "lifter", "none")  # where the fit's 3D cue comes from
 DEFAULT_CUE = "auto"
 MAX_PHOTO_PIXELS = 2**24  # decoded at most (48 MB as RGB)
 NETWORK_PIXELS = 2**22  # the photo network's input is a 192 x 144 crop: more is never needed
@@ -213,7 +214,8 @@ def load_photo(path: str | Path, keypoints: str = "auto", cue: str = DEFAULT_CUE
     are any, else runs the best front-end installed. `cue` (one of `CUES`; none with a
     depth sidecar): "mediapipe" takes the front-end's 3D landmarks (for sidecar
     keypoints, MediaPipe's where installed and its person is the sidecar's), "lifter"
-    lifts the photo's 2D keypoints (`enroll.lifter`), "auto" the first of the two that
+    lifts the photo's 2D keypoints (`enroll.lifter`), "both" takes the mean of the two
+    (`enroll.cues.mean_cue`) or the one that gives one, "auto" the first of the two that
     gives one."""
     from enroll import frontends
 
@@ -239,7 +241,7 @@ def load_photo(path: str | Path, keypoints: str = "auto", cue: str = DEFAULT_CUE
             raise PhotoError(f"{path.name}: both {both[0].name} and {both[1].name} given; keep one")
         depth = read_depth(both[0], width, height, disparity=both[0] is depth_files[1]) if both else None
         estimate = None
-        if cue in ("auto", "mediapipe") and depth is None and frontends.available("mediapipe"):
+        if cue in ("auto", "both", "mediapipe") and depth is None and frontends.available("mediapipe"):
             estimate = _cue_for(path, points, width)
         source = "sidecar"
     else:
@@ -251,11 +253,13 @@ def load_photo(path: str | Path, keypoints: str = "auto", cue: str = DEFAULT_CUE
         points, depth, source = estimate.keypoints, estimate.depth, front_end
     focal_source = "exif" if focal else "default"
     focal = focal or _default_focal(width, height)
-    landmarks3d = estimate.landmarks3d if cue in ("auto", "mediapipe") and estimate is not None else None
-    if landmarks3d is None and cue in ("auto", "lifter") and depth is None:
+    found = estimate.landmarks3d if cue in ("auto", "both", "mediapipe") and estimate is not None else None
+    lifted = None
+    if depth is None and (cue in ("both", "lifter") or (cue == "auto" and found is None)):
         from enroll.lifter import lift
 
-        landmarks3d = lift(points, focal, width, height)
+        lifted = lift(points, focal, width, height)
+    landmarks3d = mean_cue([c for c in (found, lifted) if c is not None])
     mask = None if estimate is None or use_sidecars else estimate.mask  # a sidecar photo's own size may differ
     return Photo(path, width, height, focal, focal_source, points, depth, source, landmarks3d, mask)
 

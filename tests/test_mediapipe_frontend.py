@@ -102,6 +102,17 @@ def test_the_auto_cue_is_mediapipe_s_where_it_gives_one_else_the_lifter_s(tmp_pa
 
 
 @needs_mediapipe
+def test_the_both_cue_is_the_mean_of_mediapipe_s_and_the_lifter_s(tmp_path):
+    from enroll.cues import mean_cue
+
+    shutil.copy(SAMPLES / "photo-03.jpg", tmp_path / "a.jpg")
+    (tmp_path / "a.keypoints.json").write_text((SAMPLES / "photo-03.keypoints.json").read_text())
+    cues = [load_photo(tmp_path / "a.jpg", cue=c).landmarks3d for c in ("mediapipe", "lifter", "both")]
+    assert not np.allclose(cues[0], cues[1], equal_nan=True)
+    assert np.allclose(cues[2], mean_cue(cues[:2]), equal_nan=True)
+
+
+@needs_mediapipe
 @pytest.mark.realdata
 def test_mediapipe_finds_the_person_on_every_real_photo_with_3d_truth():
     from benchmarks.enrolment_real import LIMBS, OURS, mpi_photos
