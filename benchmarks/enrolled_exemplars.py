@@ -49,7 +49,7 @@ def split_clip_keys(folder: Path) -> list[tuple[int, int]]:
 
 def enrol_clip(maker: ClipMaker, pool: ExemplarPool, split_name: str, identity: int, clip: int) -> tuple[np.ndarray, dict]:
     """The enrolled exemplars of one clip, and how they compare with the poses photographed."""
-    from synth.photos import write_photos
+    from synth.photos import read_photo_truth, write_photos
 
     split = maker.config.splits[split_name]
     rows = pool.clip_indices(identity, clip)
@@ -58,7 +58,7 @@ def enrol_clip(maker: ClipMaker, pool: ExemplarPool, split_name: str, identity: 
     with tempfile.TemporaryDirectory() as tmp:
         write_photos(maker.body, person, tmp, sidecars=True, noise_px=NOISE_PX,
                      poses=maker.pool_poses(identity, split, rows))
-        shown_poses = np.asarray(json.loads((Path(tmp) / "gt.json").read_text())["identity"]["exemplars"])
+        shown_poses = read_photo_truth(tmp).exemplars
         if not np.allclose(shown_poses, truth, atol=1e-4):
             raise RuntimeError(f"clip {identity}-{clip}: the photos do not show the pool's poses (a changed dataset?)")
         start = time.perf_counter()

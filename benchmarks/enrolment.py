@@ -43,7 +43,7 @@ from enroll.enrol import enrol
 from enroll.evaluation import score
 from enroll.fit import FitConfig
 from synth.identity import SyntheticIdentity
-from synth.photos import write_photos
+from synth.photos import read_photo_truth, write_photos
 
 MM = 1000.0
 
@@ -95,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
         with tempfile.TemporaryDirectory() as tmp:
             folder = write_photos(body, SyntheticIdentity.from_seed(seed, body), Path(tmp) / "photos",
                                   sidecars=not bare, noise_px=0.0 if bare else args.noise_px)
-            truth = IdentityPrior.from_dict(json.loads((folder / "gt.json").read_text())["identity"])
+            truth = read_photo_truth(folder)
             start = time.perf_counter()
             result = enrol(folder, truth.height_m, body, config, progress=False, keypoints=args.keypoints)
             seconds = time.perf_counter() - start

@@ -209,7 +209,8 @@ def run_table(args: argparse.Namespace) -> int:
     command = (f"rewind benchmark {args.table} --data {args.data} --checkpoints {_shown(args.checkpoints)}"
                + (f" --seed-checkpoints {_shown(args.seed_checkpoints)}" if args.seed_checkpoints else "")
                + (f" --split {args.split}" if args.table != "length" else "") + f" --seeds {args.seeds}"
-               + (f" --max-clips {args.max_clips}" if args.max_clips else ""))
+               + (f" --max-clips {args.max_clips}" if args.max_clips else "")
+               + (f" --out {args.out}" if args.out != f"benchmarks/results/{args.table}" else ""))
     split = "test_long" if args.table == "length" else args.split
     _write(args.out, f"{TITLES[args.table]} ({split} split of {args.data}, mm)", command, results)
     return 0

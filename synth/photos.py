@@ -29,7 +29,7 @@ import torch
 
 from body import skeleton
 from body.cameras import PinholeCamera
-from body.identity import canonicalize
+from body.identity import IdentityPrior, canonicalize
 from synth.identity import SyntheticIdentity, stream
 from synth.motion import Motion
 
@@ -157,3 +157,9 @@ def write_photos(body, identity: SyntheticIdentity, out: str | Path, sidecars: b
     (out / "gt.json").write_text(json.dumps({"format": PHOTOS_GT_FORMAT, "identity": prior.to_dict(),
                                              "photos": records}))
     return out
+
+
+def read_photo_truth(folder: str | Path) -> IdentityPrior:
+    """The identity prior of a photo set written by `write_photos`, its exemplars the
+    poses the photos show."""
+    return IdentityPrior.from_dict(json.loads((Path(folder) / "gt.json").read_text())["identity"])

@@ -11,6 +11,7 @@ from cli.enroll_cmd import main as enroll_main
 from cli.main import main as rewind_main
 from enroll.enrol import enrol
 from enroll.evaluation import score
+from synth.photos import read_photo_truth
 
 pytestmark = pytest.mark.slow
 IDENTITY = 100001
@@ -23,7 +24,7 @@ def photos(enrolment_photos):
 
 @pytest.fixture(scope="module")
 def truth(photos):
-    return IdentityPrior.from_dict(json.loads((photos / "gt.json").read_text())["identity"])
+    return read_photo_truth(photos)
 
 
 def _ignoring_the_photos(body, truth: IdentityPrior) -> tuple[float, float]:
