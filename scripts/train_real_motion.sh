@@ -61,3 +61,6 @@ run body-teacher 55000 2.25 train --part body --size teacher --prior exemplar --
 # Its first run, at lr 1e-3 without gradient clipping, diverged after step 10,000; this one
 # clips the gradient (the default now) and halves the learning rate.
 run body-student 22000 2.0 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 5e-4
+# The hand teacher: 22,000 steps planned in 1.5 h, from 0.227 s per step measured alone on
+# 60 steps. Trained on the true upper body, as in the paper.
+run hand-teacher 22000 1.5 train --part hand --size teacher
