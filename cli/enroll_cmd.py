@@ -48,8 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"the fit's 3D cue where no depth sidecar is given: MediaPipe's 3D landmarks (also for "
                         f"sidecar keypoints, when its person is the sidecar's), the 2D keypoints lifted to 3D by "
                         f"the shipped lifter, both (their mean), or none; auto: MediaPipe's where it gives one, else "
-                        f"the lifter's "
-                        f"(default {DEFAULT_CUE})")
+                        f"the lifter's (default {DEFAULT_CUE})")
     p.add_argument("--iterations", type=int, default=FitConfig.iterations,
                    help=f"optimiser iterations of the fit after its starting headings (default {FitConfig.iterations})")
     p.add_argument("--min-photos", type=int, default=MIN_PHOTOS, metavar="N",

@@ -3,8 +3,10 @@ one the fit takes (`Photo.landmarks3d`).
 
 Both estimate the same body's shape in the photo camera's axes, each up to its own centre
 and size (which the fit matches anyway), and their errors are largely independent: one is
-read from the pixels, the other from the 2D keypoints alone. Their mean is closer to the
-truth than either on the real photos with 3D truth (`benchmarks/enrolment_real.py`).
+read from the pixels, the other from the 2D keypoints alone. On the real photos with 3D
+truth their mean is closer to the truth than either, yet the fits with it are worse than
+with MediaPipe's alone, since the fit already has the lifter's input
+(`benchmarks/enrolment_real.py --cue both`): so `--3d-cue auto` does not take it.
 """
 
 from __future__ import annotations
