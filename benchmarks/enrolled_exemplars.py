@@ -7,7 +7,7 @@ Writes, per clip, `DIR/{split}/enrolled/{identity}-{clip}.npy`: the profile's ex
 (N <= 10, 56, 3), canonical, which `rewind benchmark table1` tracks the clip with for its
 "+ Exemplar (enrolled)" row; and `DIR/{split}/enrolled.json`: per clip, the PA-MPJPE of
 the enrolled exemplars against the poses photographed (all 56 keypoints and the 16 body
-ones), the seconds and the mean 2D residual, beside the rest pose's PA-MPJPE (a profile
+ones, these also per exemplar), the seconds and the mean 2D residual, beside the rest pose's PA-MPJPE (a profile
 that ignores the photos). Finished clips are skipped, so an interrupted run resumes.
 
     python -m benchmarks.enrolled_exemplars --data data/real-motion [--split test] [--max-clips N]
@@ -31,12 +31,18 @@ from synth.dataset import BenchmarkConfig, ClipMaker, ExemplarPool
 
 NOISE_PX = 3.0
 MM = 1000.0
+FAILED_MM = 100.0  # an exemplar this far from its pose (PA body) is another pose
 ENROLLED = "enrolled"
 
 
-def _pa_mm(poses: np.ndarray, truth: np.ndarray) -> float:
+def _pa_each_mm(poses: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """(N,) PA-MPJPE of each pose (N, K, 3) against its truth, mm."""
     p, t = torch.as_tensor(poses, dtype=torch.float64), torch.as_tensor(truth, dtype=torch.float64)
-    return float((procrustes_align(p, t) - t).norm(dim=-1).mean() * MM)
+    return ((procrustes_align(p, t) - t).norm(dim=-1).mean(-1) * MM).numpy()
+
+
+def _pa_mm(poses: np.ndarray, truth: np.ndarray) -> float:
+    return float(_pa_each_mm(poses, truth).mean())
 
 
 def split_clip_keys(folder: Path) -> list[tuple[int, int]]:
@@ -71,6 +77,8 @@ def enrol_clip(maker: ClipMaker, pool: ExemplarPool, split_name: str, identity: 
         "identity_seed": identity, "clip_seed": clip, "exemplars": len(exemplars),
         "pa_mpjpe_mm": round(_pa_mm(exemplars, truth[shown]), 2),
         "pa_mpjpe_body_mm": round(_pa_mm(exemplars[:, :16], truth[shown][:, :16]), 2),
+        # per exemplar: enrolment's failures are whole poses, not a spread over all of them
+        "pa_mpjpe_body_mm_each": _pa_each_mm(exemplars[:, :16], truth[shown][:, :16]).round(1).tolist(),
         "rest_pose_pa_mpjpe_body_mm": round(_pa_mm(np.repeat(rest[None, :16], len(truth), 0), truth[:, :16]), 2),
         "mean_residual_px": enrolment.summary["mean_residual_px"], "seconds": round(seconds, 2),
     }
@@ -108,6 +116,9 @@ def main(argv: list[str] | None = None) -> int:
         rows = list(report["clips"].values())
         report["mean"] = {k: round(float(np.mean([r[k] for r in rows])), 2) for k in
                           ("pa_mpjpe_mm", "pa_mpjpe_body_mm", "rest_pose_pa_mpjpe_body_mm", "seconds")}
+        each = np.concatenate([r["pa_mpjpe_body_mm_each"] for r in rows if "pa_mpjpe_body_mm_each" in r] or [[]])
+        if len(each):
+            report["mean"][f"share_of_exemplars_over_{FAILED_MM:.0f}mm_body"] = round(float((each > FAILED_MM).mean()), 3)
         report["command"] = f"python -m benchmarks.enrolled_exemplars --data {args.data} --split {args.split}"
         report_path.write_text(json.dumps(report, indent=1) + "\n")
     print(json.dumps(report.get("mean", {})))

@@ -62,5 +62,10 @@ run body-teacher 55000 2.25 train --part body --size teacher --prior exemplar --
 # clips the gradient (the default now) and halves the learning rate.
 run body-student 22000 2.0 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 5e-4
 # The hand teacher: 22,000 steps planned in 1.5 h, from 0.227 s per step measured alone on
-# 60 steps. Trained on the true upper body, as in the paper.
-run hand-teacher 22000 1.5 train --part hand --size teacher
+# 60 steps. Trained on the true upper body, as in the paper. Its budget is 1.75 h: steps
+# 4,500-5,000 took 11 minutes instead of 2, with another job on the cores.
+run hand-teacher 22000 1.75 train --part hand --size teacher
+# The hand student: the paper's size, distilled from the hand teacher at the body student's
+# learning rate, 5,000 steps planned in 0.8 h from 41.8 s for 60 steps measured alone (one
+# validation included). A budget that fits the session it ran in, not convergence.
+run hand-student 5000 0.8 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 5e-4
