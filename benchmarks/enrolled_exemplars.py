@@ -35,14 +35,14 @@ FAILED_MM = 100.0  # an exemplar this far from its pose (PA body) is another pos
 ENROLLED = "enrolled"
 
 
-def _pa_each_mm(poses: np.ndarray, truth: np.ndarray) -> np.ndarray:
+def pa_each_mm(poses: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """(N,) PA-MPJPE of each pose (N, K, 3) against its truth, mm."""
     p, t = torch.as_tensor(poses, dtype=torch.float64), torch.as_tensor(truth, dtype=torch.float64)
     return ((procrustes_align(p, t) - t).norm(dim=-1).mean(-1) * MM).numpy()
 
 
 def _pa_mm(poses: np.ndarray, truth: np.ndarray) -> float:
-    return float(_pa_each_mm(poses, truth).mean())
+    return float(pa_each_mm(poses, truth).mean())
 
 
 def split_clip_keys(folder: Path) -> list[tuple[int, int]]:
@@ -78,7 +78,7 @@ def enrol_clip(maker: ClipMaker, pool: ExemplarPool, split_name: str, identity: 
         "pa_mpjpe_mm": round(_pa_mm(exemplars, truth[shown]), 2),
         "pa_mpjpe_body_mm": round(_pa_mm(exemplars[:, :16], truth[shown][:, :16]), 2),
         # per exemplar: enrolment's failures are whole poses, not a spread over all of them
-        "pa_mpjpe_body_mm_each": _pa_each_mm(exemplars[:, :16], truth[shown][:, :16]).round(1).tolist(),
+        "pa_mpjpe_body_mm_each": pa_each_mm(exemplars[:, :16], truth[shown][:, :16]).round(1).tolist(),
         "rest_pose_pa_mpjpe_body_mm": round(_pa_mm(np.repeat(rest[None, :16], len(truth), 0), truth[:, :16]), 2),
         "mean_residual_px": enrolment.summary["mean_residual_px"], "seconds": round(seconds, 2),
     }

@@ -66,6 +66,7 @@ run body-student 22000 2.0 distill --teacher "$SHIP/body-teacher.pt" --size pape
 # 4,500-5,000 took 11 minutes instead of 2, with another job on the cores.
 run hand-teacher 22000 1.75 train --part hand --size teacher
 # The hand student: the paper's size, distilled from the hand teacher at the body student's
-# learning rate, 5,000 steps planned in 0.8 h from 41.8 s for 60 steps measured alone (one
-# validation included). A budget that fits the session it ran in, not convergence.
-run hand-student 5000 0.8 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 5e-4
+# learning rate, 4,000 steps planned in 0.8 h from 0.70 s per step (the first 500, alone;
+# replanned from 5,000 at step 1,000, before the late loss weights). A budget that fits the
+# session it ran in, not convergence.
+run hand-student 4000 0.8 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 5e-4
