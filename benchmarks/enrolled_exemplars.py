@@ -7,8 +7,8 @@ Writes, per clip, `DIR/{split}/enrolled/{identity}-{clip}.npy`: the profile's ex
 (N <= 10, 56, 3), canonical, which `rewind benchmark table1` tracks the clip with for its
 "+ Exemplar (enrolled)" row; and `DIR/{split}/enrolled.json`: per clip, the PA-MPJPE of
 the enrolled exemplars against the poses photographed (all 56 keypoints and the 16 body
-ones, these also per exemplar), the seconds and the mean 2D residual, beside the rest pose's PA-MPJPE (a profile
-that ignores the photos). Finished clips are skipped, so an interrupted run resumes.
+ones, these also per exemplar), the seconds and the mean 2D residual, beside the rest
+pose's PA-MPJPE (a profile that ignores the photos). Finished clips are skipped, so an interrupted run resumes.
 
     python -m benchmarks.enrolled_exemplars --data data/real-motion [--split test] [--max-clips N]
 """
