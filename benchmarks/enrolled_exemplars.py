@@ -10,7 +10,12 @@ the enrolled exemplars against the poses photographed (all 56 keypoints and the 
 ones, these also per exemplar), the seconds and the mean 2D residual, beside the rest
 pose's PA-MPJPE (a profile that ignores the photos). Finished clips are skipped, so an interrupted run resumes.
 
+`--set` changes one FitConfig value to try it, and `--name` writes that trial beside the
+real results (`DIR/{split}/NAME/`, `NAME.json`) instead of over them: on the validation
+split, which the benchmark's tables never read.
+
     python -m benchmarks.enrolled_exemplars --data data/real-motion [--split test] [--max-clips N]
+        [--set NAME=VALUE --name enrolled-TRIAL]
 """
 
 from __future__ import annotations
@@ -19,14 +24,17 @@ import argparse
 import json
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import torch
 
+from benchmarks import SET_HELP, fit_overrides
 from body.geometry import procrustes_align
 from body.identity import canonicalize
 from enroll.enrol import enrol
+from enroll.fit import FitConfig
 from synth.dataset import BenchmarkConfig, ClipMaker, ExemplarPool
 
 NOISE_PX = 3.0
@@ -53,7 +61,8 @@ def split_clip_keys(folder: Path) -> list[tuple[int, int]]:
     return keys
 
 
-def enrol_clip(maker: ClipMaker, pool: ExemplarPool, split_name: str, identity: int, clip: int) -> tuple[np.ndarray, dict]:
+def enrol_clip(maker: ClipMaker, pool: ExemplarPool, split_name: str, identity: int, clip: int,
+               config: FitConfig = FitConfig()) -> tuple[np.ndarray, dict]:
     """The enrolled exemplars of one clip, and how they compare with the poses photographed."""
     from synth.photos import read_photo_truth, write_photos
 
@@ -68,7 +77,7 @@ def enrol_clip(maker: ClipMaker, pool: ExemplarPool, split_name: str, identity: 
         if not np.allclose(shown_poses, truth, atol=1e-4):
             raise RuntimeError(f"clip {identity}-{clip}: the photos do not show the pool's poses (a changed dataset?)")
         start = time.perf_counter()
-        enrolment = enrol(Path(tmp), person.height_m, maker.body, progress=False, keypoints="sidecars")
+        enrolment = enrol(Path(tmp), person.height_m, maker.body, config=config, progress=False, keypoints="sidecars")
         seconds = time.perf_counter() - start
     shown = [int(name.split("-")[1].split(".")[0]) for name in enrolment.summary["exemplar_photos"]]
     exemplars = enrolment.identity.exemplars.astype(np.float32)
@@ -91,7 +100,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--data", default="data/real-motion", metavar="DIR", help="a dataset with exemplar pools")
     p.add_argument("--split", default="test")
     p.add_argument("--max-clips", type=int, metavar="N", help="only the first N clips")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE", help=SET_HELP)
+    p.add_argument("--name", default=ENROLLED, help=f"results folder and report name (default {ENROLLED}, "
+                                                    "which the tables read; give a trial its own)")
     args = p.parse_args(argv)
+    if args.set and args.name == ENROLLED:
+        p.error(f"--set is a trial: give it its own --name, not {ENROLLED}, which the tables read")
+    fit_config = replace(FitConfig(), **fit_overrides(args.set))
     root = Path(args.data)
     folder = root / args.split
     config = BenchmarkConfig.from_dict(json.loads((root / "dataset.json").read_text())["config"])
@@ -100,16 +115,16 @@ def main(argv: list[str] | None = None) -> int:
     if pool is None:
         raise SystemExit(f"{folder}: no {ExemplarPool.FILE}; the dataset's config needs exemplar_clips")
     maker = ClipMaker(config)
-    out = folder / ENROLLED
+    out = folder / args.name
     out.mkdir(exist_ok=True)
-    report_path = folder / f"{ENROLLED}.json"
+    report_path = folder / f"{args.name}.json"
     report = json.loads(report_path.read_text()) if report_path.exists() else {"clips": {}}
     keys = split_clip_keys(folder)[: args.max_clips]
     for identity, clip in progress_bar(keys, desc=f"enrol {args.split}", unit="clip"):
         name = f"{identity}-{clip}"
         if (out / f"{name}.npy").exists() and name in report["clips"]:
             continue
-        exemplars, row = enrol_clip(maker, pool, args.split, identity, clip)
+        exemplars, row = enrol_clip(maker, pool, args.split, identity, clip, fit_config)
         np.save(out / f"{name}.partial.npy", exemplars)
         (out / f"{name}.partial.npy").rename(out / f"{name}.npy")
         report["clips"][name] = row
@@ -119,7 +134,11 @@ def main(argv: list[str] | None = None) -> int:
         each = np.concatenate([r["pa_mpjpe_body_mm_each"] for r in rows if "pa_mpjpe_body_mm_each" in r] or [[]])
         if len(each):
             report["mean"][f"share_of_exemplars_over_{FAILED_MM:.0f}mm_body"] = round(float((each > FAILED_MM).mean()), 3)
-        report["command"] = f"python -m benchmarks.enrolled_exemplars --data {args.data} --split {args.split}"
+        report["command"] = " ".join(["python -m benchmarks.enrolled_exemplars", "--data", args.data, "--split", args.split]
+                                     + (["--max-clips", str(args.max_clips)] if args.max_clips else [])
+                                     + [f"--set {pair}" for pair in args.set]
+                                     + (["--name", args.name] if args.name != ENROLLED else []))
+        report["fit_config"] = fit_config.to_dict()
         report_path.write_text(json.dumps(report, indent=1) + "\n")
     print(json.dumps(report.get("mean", {})))
     return 0

@@ -63,7 +63,11 @@ class FitConfig:
     w_posture: float = 10.0
     w_height: float = 1.0
     robust_sigma_px: float = 40.0  # Geman-McClure scale of L_2D and L_3D
-    depth_sigma_cm: float = 10.0  # ... and of L_depth
+    depth_sigma_cm: float = 100.0  # ... and of L_depth: wide, because a limb placed wrongly
+    # in depth (reaching forward where it is raised sideways) is tens of cm off, and a
+    # narrower robust loss gives such points no gradient, so the fit never moves the limb back
+    # (python -m benchmarks.enrolled_exemplars --split val --max-clips 8, with and without
+    # --set depth_sigma_cm=10)
     alignment_sigma_cm: float = 3.0  # outlier scale when aligning a photo's depth estimate
     alignment_until: float = 0.5  # share of the iterations after which each photo's depth
     # scale and shift stay fixed: re-aligning to an ever better fit would let the body's

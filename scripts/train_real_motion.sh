@@ -36,7 +36,8 @@ ship() {  # ship NAME: the run's best weights, learning curve and resume state
 }
 
 run() {  # run NAME STEPS BUDGET_HOURS rewind-subcommand args...: train into RUNS/NAME, then ship it
-  # (the run's own args come after the common ones, so they override them)
+  # (the run's own args come after the common ones, so they override them); THREADS=N run ...
+  # trains on N threads (default 2, both cores)
   local name=$1 steps=$2 hours=$3 command=$4; shift 4
   [[ -z "$ONLY" || "$name" == *"$ONLY"* ]] || return 0
   if [[ -z "$SHIP_ONLY" ]]; then
@@ -46,7 +47,7 @@ run() {  # run NAME STEPS BUDGET_HOURS rewind-subcommand args...: train into RUN
       cp "$SHIP/$name.pt" "$RUNS/$name/best.pt"
       cp "$SHIP/$name.metrics.jsonl" "$RUNS/$name/metrics.jsonl"
     fi
-    rewind "$command" "${common[@]}" --steps "$steps" --budget-hours "$hours" --out "$RUNS/$name" "$@"
+    OMP_NUM_THREADS=${THREADS:-2} rewind "$command" "${common[@]}" --steps "$steps" --budget-hours "$hours" --out "$RUNS/$name" "$@"
   fi
   ship "$name"
 }
@@ -70,3 +71,12 @@ run hand-teacher 22000 1.75 train --part hand --size teacher
 # replanned from 5,000 at step 1,000, before the late loss weights). A budget that fits the
 # session it ran in, not convergence.
 run hand-student 4000 0.8 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 5e-4
+# The baselines of Table 1 and the ablations, within smaller budgets. Each trains on one
+# thread, which leaves the other core free for other work; steps planned from 60 steps measured
+# alone on one thread: 0.20 s (body regression at the teacher's size), 0.56 s (per-frame
+# regression), 0.42 s (hand regression at the teacher's size), with a margin for validation.
+# No Diffusion is the teacher's network and training without the diffusion (its learning curve
+# compares with the teacher's at equal steps).
+THREADS=1 run body-nodiffusion 13000 0.9 train --part body --size teacher --prior exemplar --prior-dropout 0.3 --no-diffusion
+THREADS=1 run perframe-joint 2800 0.5 train --part joint --per-frame
+THREADS=1 run hand-nodiffusion 3000 0.4 train --part hand --size teacher --no-diffusion

@@ -2,8 +2,9 @@
 photographed."""
 
 import numpy as np
+import pytest
 
-from benchmarks.enrolled_exemplars import FAILED_MM, pa_each_mm
+from benchmarks.enrolled_exemplars import FAILED_MM, main, pa_each_mm
 
 
 def _rotated_scaled(poses: np.ndarray, angle: float, scale: float) -> np.ndarray:
@@ -19,3 +20,9 @@ def test_each_exemplar_is_scored_apart_so_one_wrong_pose_stands_out():
     each = pa_each_mm(enrolled, truth)
     assert each.shape == (4,)
     assert np.all(np.delete(each, 2) < 1e-6) and each[2] > FAILED_MM
+
+
+def test_a_trial_of_another_fit_setting_must_not_overwrite_the_results_the_tables_read(capsys):
+    with pytest.raises(SystemExit) as stop:
+        main(["--split", "val", "--set", "depth_sigma_cm=10"])
+    assert stop.value.code == 2 and "--name" in capsys.readouterr().err
