@@ -3,6 +3,7 @@
 # real-motion benchmark's test split and, beside it, its novel-motion split. First the
 # enrolled exemplars of every test clip (photos of its exemplar poses through `enroll`),
 # which the + Exemplar row of Table 1 tracks with. Results go to benchmarks/results/real-motion/.
+# The enrolment trials on the validation split (enrolled-val*.json there) record their commands.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=${DATA:-data/real-motion}
@@ -11,6 +12,7 @@ OUT=benchmarks/results/real-motion
 SEEDS=${SEEDS:-5}
 for split in test test_novel; do
   python -m benchmarks.enrolled_exemplars --data "$DATA" --split "$split"
+  cp "$DATA/$split/enrolled.json" "$OUT/enrolled-$split.json"  # the dataset is not committed; its scores are
   rewind benchmark table1 --data "$DATA" --checkpoints "$CKPT" --split "$split" --seeds "$SEEDS" --out "$OUT/table1-$split"
 done
 rewind benchmark ablation --data "$DATA" --checkpoints "$CKPT" --seeds "$SEEDS" --out "$OUT/ablation"
