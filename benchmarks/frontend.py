@@ -128,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     command = (f"python -m benchmarks.frontend --data {args.data} --split {args.split} --frontend {args.frontend} "
                f"--checkpoints {args.checkpoints} --seeds {args.seeds}"
                + (f" --max-clips {args.max_clips}" if args.max_clips else ""))
-    report = {"title": "Image front-end on the synthetic test split", "command": command,
+    report = {"title": f"Image front-end on the {args.split} split of {args.data}", "command": command,
               "code_version": code_version(), "clips": int(len(images)), "frames": int(sum(len(d) for d in images)),
               "view_errors": errors, "rows": rows}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
