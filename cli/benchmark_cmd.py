@@ -100,17 +100,20 @@ def _cascade(directory: Path, body_name: str, hand_name: str | None, hand_requir
     return Method(body_name, body, hand, info.get("sample_steps", 10), (hinfo or {}).get("sample_steps", 10), **kw)
 
 
+def _mean_pose_row(data: Path):
+    """The baseline that ignores the images, first in every table of methods."""
+    from tracker.evaluation import Method, training_mean_pose
+
+    return "Mean pose (ignores the images)", Method("mean pose", deterministic=True, mean_pose=training_mean_pose(data))
+
+
 def _table1_rows(directory: Path, data: Path, enrolled: bool = False):
     """(label, Method or None when its checkpoints are missing); `enrolled`: the + Exemplar
     row from the split's enrolled exemplars, else from noisy true ones."""
     from tracker.evaluation import Method
 
     student = _cascade(directory, "body-student", "hand-student")
-    from tracker.evaluation import training_mean_pose
-
-    rows = [("Mean pose (ignores the images)", Method("mean pose", deterministic=True,
-                                                      mean_pose=training_mean_pose(data))),
-            ("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
+    rows = [_mean_pose_row(data), ("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
             ("Per-frame regression", _cascade(directory, "perframe-joint", None, deterministic=True)),
             ("REWIND (one-step student)", student),
             ("REWIND teacher (10 steps)", _cascade(directory, "body-teacher", "hand-teacher"))]
@@ -130,8 +133,9 @@ def _table1_rows(directory: Path, data: Path, enrolled: bool = False):
     return rows
 
 
-def _ablation_rows(directory: Path):
-    return [("No Diffusion (regression)", _cascade(directory, "body-nodiffusion", "hand-nodiffusion", deterministic=True)),
+def _ablation_rows(directory: Path, data: Path):
+    return [_mean_pose_row(data),
+            ("No Diffusion (regression)", _cascade(directory, "body-nodiffusion", "hand-nodiffusion", deterministic=True)),
             ("Joint Body-Hand (one model, distilled)", _cascade(directory, "joint-student", None)),
             ("Sep. Body-Hand (hands without the upper body)",
              _cascade(directory, "body-student", "hand-separate", hand_required=True)),
@@ -175,7 +179,7 @@ def run_table(args: argparse.Namespace) -> int:
             return _length_rows(directory)
         enrolled = (Path(args.data) / args.split / "enrolled").is_dir()
         table = {"table1": lambda: _table1_rows(directory, Path(args.data), enrolled),
-                 "ablation": lambda: _ablation_rows(directory), "exemplars": lambda: _exemplar_rows(directory)}
+                 "ablation": lambda: _ablation_rows(directory, Path(args.data)), "exemplars": lambda: _exemplar_rows(directory)}
         return [(label, method, args.split, None) for label, method in table[args.table]()]
 
     rows = table_rows(Path(args.checkpoints))

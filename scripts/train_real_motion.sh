@@ -80,3 +80,7 @@ run hand-student 4000 0.8 distill --teacher "$SHIP/hand-teacher.pt" --size paper
 THREADS=1 run body-nodiffusion 13000 0.9 train --part body --size teacher --prior exemplar --prior-dropout 0.3 --no-diffusion
 THREADS=1 run perframe-joint 2800 0.5 train --part joint --per-frame
 THREADS=1 run hand-nodiffusion 3000 0.4 train --part hand --size teacher --no-diffusion
+# The hand student fine-tuned on noisy upper bodies (a 3 cm offset per window and keypoint,
+# like the body model's errors in the cascade), from the shipped hand student: kept only if
+# the cascade's hand MPJPE gains. 1,600 steps planned in 0.35 h from 0.70 s per step.
+run hand-student-noisy-upper 1600 0.35 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 5e-4 --init "$SHIP/hand-student.pt" --upper-noise 0.03

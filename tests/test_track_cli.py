@@ -100,6 +100,7 @@ def test_the_benchmarks_write_their_tables_with_the_command(workspace):
     assert rows["REWIND (distilled one-step student)"]["mpjpe_body"] == pytest.approx(
         rows_table1["REWIND (one-step student)"]["mpjpe_body"], abs=0.01)
     assert rows["Multi-Step (10-step teacher)"]["missing"] == "no checkpoint"
+    assert rows["Mean pose (ignores the images)"]["mpjpe_body"] > 0  # beside every table's methods
     speed = workspace / "speed.json"
     assert rewind_main(["benchmark", "speed", "--checkpoints", str(checkpoints), "--frames", "20", "--out", str(speed)]) == 0
     assert json.loads(speed.read_text())["student"]["streaming_ms_per_frame_median"] > 0
