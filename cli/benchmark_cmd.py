@@ -141,6 +141,8 @@ def _ablation_rows(directory: Path, data: Path):
              _cascade(directory, "body-student", "hand-separate", hand_required=True)),
             ("No Diffusion Distill. (one step, no teacher)", _cascade(directory, "body-onestep", "hand-onestep")),
             ("REWIND (distilled one-step student)", _cascade(directory, "body-student", "hand-student")),
+            ("REWIND, hand student trained on noisy upper bodies",
+             _cascade(directory, "body-student", "hand-student-noisy-upper", hand_required=True)),
             ("Multi-Step (10-step teacher)", _cascade(directory, "body-teacher", "hand-teacher"))]
 
 
