@@ -1,5 +1,6 @@
-"""The image front-end on the Table 1 test split: its 2D errors per view, and tracking
-from its detections against tracking from the simulated keypoints.
+"""The image front-end on the Table 1 test split: its 2D errors per view, how its gross
+errors fall beside the simulated detector's (`gross_errors`), and tracking from its
+detections against tracking from the simulated keypoints.
 
 Every test clip of the benchmark is rendered again (the same motion, identity and camera
 poses as the stored clip; the stored keypoints are checked to match), the egocentric
@@ -83,6 +84,41 @@ def view_errors(found: dict) -> dict:
     return out
 
 
+GROSS_PX = 20.0  # a detection this far from the truth is a gross error
+LASTING_FRAMES = 5  # ... and one in a run of this many frames a lasting one
+
+
+def gross_errors(detections: np.ndarray, uv: np.ndarray, visible: np.ndarray) -> dict:
+    """How a detector's gross errors on the visible body keypoints fall: their share of
+    the detections, the confidence on them against that on the others, and the share of
+    them in runs of at least LASTING_FRAMES consecutive frames (a temporal model averages
+    out a one-frame error, not a lasting one).
+    detections (N, T, 2, 56, 3), uv (N, T, 2, 56, 2), visible (N, T, 2, 56)."""
+    body = slice(0, 16)
+    d, vis = detections[..., body, :], visible[..., body]
+    detected = vis & (d[..., 2] > 0)
+    gross = detected & (np.linalg.norm(d[..., :2] - uv[..., body, :], axis=-1) > GROSS_PX)
+    # run length of each gross error along time: cumulative count reset at every non-gross frame
+    g = np.moveaxis(gross, 1, -1).astype(int)  # (N, 2, 16, T)
+    count = np.cumsum(g, axis=-1)
+    reset = np.maximum.accumulate(np.where(g == 0, count, 0), axis=-1)
+    run_so_far = count - reset
+    ends = (g == 1) & (np.diff(g, axis=-1, append=0) == -1)  # last frame of each run
+    lengths = run_so_far[ends]
+    return {"detected_of_visible": round(float(detected.sum() / max(vis.sum(), 1)), 4),
+            "gross_of_detected": round(float(gross.sum() / max(detected.sum(), 1)), 4),
+            "confidence_gross": round(float(d[..., 2][gross].mean()), 3) if gross.any() else None,
+            "confidence_other": round(float(d[..., 2][detected & ~gross].mean()), 3),
+            f"gross_in_runs_of_{LASTING_FRAMES}_frames": round(float(lengths[lengths >= LASTING_FRAMES].sum()
+                                                                     / max(lengths.sum(), 1)), 4)}
+
+
+def simulated_detections(data: Path, split: str, max_clips: int | None) -> np.ndarray:
+    """(N, T, 2, 56, 3) the split's stored simulated detections, in the clips' order."""
+    shards = sorted(p for p in (data / split).glob("shard-[0-9]*") if not p.name.endswith(".partial"))
+    return np.concatenate([np.load(shard / "detections.npy") for shard in shards])[:max_clips]
+
+
 def main(argv: list[str] | None = None) -> int:
     import torch
 
@@ -104,6 +140,9 @@ def main(argv: list[str] | None = None) -> int:
     data, checkpoints = Path(args.data), Path(args.checkpoints)
     found = rendered_detections(data, args.split, Path(args.frontend), args.max_clips, Path(args.cache))
     errors = view_errors(found)
+    visible = found["in_view"] & ~found["occluded"]
+    gross = {"front-end": gross_errors(found["detections"], found["uv"], visible),
+             "simulated": gross_errors(simulated_detections(data, args.split, args.max_clips), found["uv"], visible)}
     torch.set_num_threads(1)
     images = list(found["detections"])
     rows = []
@@ -130,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
                + (f" --max-clips {args.max_clips}" if args.max_clips else ""))
     report = {"title": f"Image front-end on the {args.split} split of {args.data}", "command": command,
               "code_version": code_version(), "clips": int(len(images)), "frames": int(sum(len(d) for d in images)),
-              "view_errors": errors, "rows": rows}
+              "view_errors": errors, "gross_errors": gross, "rows": rows}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(f"{args.out}.json").write_text(json.dumps(report, indent=1) + "\n")
     Path(f"{args.out}.md").write_text(_markdown(report))
@@ -146,6 +185,11 @@ def _markdown(report: dict) -> str:
     for key, row in report["view_errors"].items():
         lines.append(f"| {key} | {row['mean_px']:.2f} | {row['median_px']:.2f} | {row['detected']:.3f} | "
                      f"{row['pck@5px']:.3f} | {row['pck@10px']:.3f} |")
+    lines += ["", f"## Gross errors (over {GROSS_PX:g} px) on the visible body keypoints, both views", "",
+              "| Detector | " + " | ".join(next(iter(report["gross_errors"].values()))) + " |",
+              "|---|" + "---|" * len(next(iter(report["gross_errors"].values())))]
+    for name, row in report["gross_errors"].items():
+        lines.append(f"| {name} | " + " | ".join(str(v) for v in row.values()) + " |")
     lines += ["", "## Tracking (mm, mean over seeds)", "", "| Method | MPJPE body | PA-MPJPE body | MPJPE hand | "
               "PA-MPJPE hand | Bone Err. | Foot Skate |", "|---|---|---|---|---|---|---|"]
     for row in report["rows"]:

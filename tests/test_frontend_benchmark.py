@@ -1,0 +1,23 @@
+"""How the front-end benchmark tells lasting gross errors from one-frame ones."""
+
+import numpy as np
+
+from benchmarks.frontend import GROSS_PX, LASTING_FRAMES, gross_errors
+
+
+def _clip(gross_frames: list[int], frames: int = 20):
+    """One clip whose left-view head keypoint is a gross error at `gross_frames`, at low confidence."""
+    uv = np.zeros((1, frames, 2, 56, 2))
+    detections = np.concatenate([uv, np.full((1, frames, 2, 56, 1), 0.8)], axis=-1)
+    detections[0, gross_frames, 0, 0, :2] = 2 * GROSS_PX
+    detections[0, gross_frames, 0, 0, 2] = 0.3
+    return detections, uv, np.ones((1, frames, 2, 56), dtype=bool)
+
+
+def test_a_run_of_gross_errors_counts_as_lasting_and_scattered_ones_do_not():
+    lasting = gross_errors(*_clip(list(range(3, 3 + LASTING_FRAMES))))
+    scattered = gross_errors(*_clip([1, 4, 7, 10, 13]))
+    assert lasting[f"gross_in_runs_of_{LASTING_FRAMES}_frames"] == 1.0
+    assert scattered[f"gross_in_runs_of_{LASTING_FRAMES}_frames"] == 0.0
+    assert lasting["gross_of_detected"] == scattered["gross_of_detected"] == round(5 / (20 * 2 * 16), 4)
+    assert lasting["confidence_gross"] == 0.3 and lasting["confidence_other"] == 0.8
