@@ -35,7 +35,7 @@ from body.geometry import procrustes_align
 from body.identity import canonicalize
 from enroll.enrol import enrol
 from enroll.fit import FitConfig
-from synth.dataset import BenchmarkConfig, ClipMaker, ExemplarPool
+from synth.dataset import BenchmarkConfig, ClipMaker, ExemplarPool, split_shards
 
 NOISE_PX = 3.0
 MM = 1000.0
@@ -56,7 +56,7 @@ def _pa_mm(poses: np.ndarray, truth: np.ndarray) -> float:
 def split_clip_keys(folder: Path) -> list[tuple[int, int]]:
     """(identity seed, clip seed) of every clip of a split on disk, in order."""
     keys = []
-    for shard in sorted(p for p in folder.glob("shard-[0-9]*") if not p.name.endswith(".partial")):
+    for shard in split_shards(folder.parent, folder.name):
         keys += list(zip(np.load(shard / "identity_seed.npy").tolist(), np.load(shard / "clip_seed.npy").tolist()))
     return keys
 

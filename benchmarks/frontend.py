@@ -27,7 +27,7 @@ CHECKPOINTS = ROOT / "tracker" / "checkpoints"
 def rendered_detections(data: Path, split: str, frontend_path: Path, max_clips: int | None, cache: Path) -> dict:
     """Per clip: the front-end's detections (T, 2, 56, 3) and the true uv, in_view and
     occluded of the rendered clip, stacked over clips."""
-    from synth.dataset import BenchmarkConfig, ClipMaker
+    from synth.dataset import BenchmarkConfig, ClipMaker, split_shards
     from tracker.frontend import EgoFrontEnd
 
     digest = hashlib.sha256(frontend_path.read_bytes()).hexdigest()[:12]
@@ -38,8 +38,8 @@ def rendered_detections(data: Path, split: str, frontend_path: Path, max_clips: 
     maker = ClipMaker(config)
     frontend = EgoFrontEnd.load(frontend_path)
     out = {key: [] for key in ("detections", "uv", "in_view", "occluded")}
-    shards = sorted(p for p in (data / split).glob("shard-[0-9]*") if not p.name.endswith(".partial"))
-    clips = [(shard, n) for shard in shards for n in range(len(np.load(shard / "clip_seed.npy")))][:max_clips]
+    clips = [(shard, n) for shard in split_shards(data, split)
+             for n in range(len(np.load(shard / "clip_seed.npy")))][:max_clips]
     from body.progress import progress_bar
 
     for shard, n in progress_bar(clips, desc="render + detect", unit="clip"):
@@ -115,8 +115,9 @@ def gross_errors(detections: np.ndarray, uv: np.ndarray, visible: np.ndarray) ->
 
 def simulated_detections(data: Path, split: str, max_clips: int | None) -> np.ndarray:
     """(N, T, 2, 56, 3) the split's stored simulated detections, in the clips' order."""
-    shards = sorted(p for p in (data / split).glob("shard-[0-9]*") if not p.name.endswith(".partial"))
-    return np.concatenate([np.load(shard / "detections.npy") for shard in shards])[:max_clips]
+    from synth.dataset import split_shards
+
+    return np.concatenate([np.load(shard / "detections.npy") for shard in split_shards(data, split)])[:max_clips]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -185,9 +186,9 @@ def _markdown(report: dict) -> str:
     for key, row in report["view_errors"].items():
         lines.append(f"| {key} | {row['mean_px']:.2f} | {row['median_px']:.2f} | {row['detected']:.3f} | "
                      f"{row['pck@5px']:.3f} | {row['pck@10px']:.3f} |")
+    columns = list(next(iter(report["gross_errors"].values())))
     lines += ["", f"## Gross errors (over {GROSS_PX:g} px) on the visible body keypoints, both views", "",
-              "| Detector | " + " | ".join(next(iter(report["gross_errors"].values()))) + " |",
-              "|---|" + "---|" * len(next(iter(report["gross_errors"].values())))]
+              "| Detector | " + " | ".join(columns) + " |", "|---|" + "---|" * len(columns)]
     for name, row in report["gross_errors"].items():
         lines.append(f"| {name} | " + " | ".join(str(v) for v in row.values()) + " |")
     lines += ["", "## Tracking (mm, mean over seeds)", "", "| Method | MPJPE body | PA-MPJPE body | MPJPE hand | "

@@ -334,9 +334,14 @@ def build_dataset(out: str | Path, config: BenchmarkConfig, splits: list[str] | 
     return out
 
 
+def split_shards(root: Path, split: str) -> list[Path]:
+    """The finished shards of a split on disk, in the clips' order."""
+    return sorted(p for p in (Path(root) / split).glob("shard-[0-9]*") if not p.name.endswith(".partial"))
+
+
 def split_sources(root: Path, split: str) -> np.ndarray:
     """(N,) the source of every clip of a split on disk: "procedural" or a motion file name."""
-    shards = sorted(p for p in (root / split).glob("shard-[0-9]*") if not p.name.endswith(".partial"))
+    shards = split_shards(root, split)
     return np.concatenate([np.load(p / "source.npy") for p in shards]) if shards else np.array([], dtype=str)
 
 
