@@ -14,7 +14,6 @@ checkpoint, so rerunning with other trackers does not render again.
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 from pathlib import Path
 
@@ -27,11 +26,13 @@ CHECKPOINTS = ROOT / "tracker" / "checkpoints"
 def rendered_detections(data: Path, split: str, frontend_path: Path, max_clips: int | None, cache: Path) -> dict:
     """Per clip: the front-end's detections (T, 2, 56, 3) and the true uv, in_view and
     occluded of the rendered clip, stacked over clips."""
+    from body.progress import progress_bar
+    from body.provenance import file_digest
     from synth.dataset import BenchmarkConfig, ClipMaker, split_shards
+    from tracker.detected_dataset import render_and_detect
     from tracker.frontend import EgoFrontEnd
 
-    digest = hashlib.sha256(frontend_path.read_bytes()).hexdigest()[:12]
-    file = cache / f"{split}-{max_clips or 'all'}-{digest}.npz"
+    file = cache / f"{split}-{max_clips or 'all'}-{file_digest(frontend_path)}.npz"
     if file.is_file():
         return dict(np.load(file))
     config = BenchmarkConfig.from_dict(json.loads((data / "dataset.json").read_text())["config"])
@@ -40,21 +41,9 @@ def rendered_detections(data: Path, split: str, frontend_path: Path, max_clips: 
     out = {key: [] for key in ("detections", "uv", "in_view", "occluded")}
     clips = [(shard, n) for shard in split_shards(data, split)
              for n in range(len(np.load(shard / "clip_seed.npy")))][:max_clips]
-    from body.progress import progress_bar
-
     for shard, n in progress_bar(clips, desc="render + detect", unit="clip"):
-        identity_seed = int(np.load(shard / "identity_seed.npy")[n])
-        clip_seed = int(np.load(shard / "clip_seed.npy")[n])
-        stored = np.load(shard / "keypoints.npy", mmap_mode="r")[n]
-        split_config = config.splits[split]
-        motion, _ = maker.motion(identity_seed, clip_seed, len(stored), tuple(split_config.sources),
-                                 split_config.motion_share)
-        sim = maker.simulate(identity_seed, clip_seed, motion, render=True)
-        if not np.allclose(sim.keypoints, stored, atol=1e-4):
-            raise RuntimeError(f"{shard.name}[{n}]: the rendered clip does not match the stored one")
-        out["detections"].append(frontend.detect_stream(zip(sim.images["left"], sim.images["right"]), maker.rig))
-        for key in ("uv", "in_view", "occluded"):
-            out[key].append(sim.observations[key])
+        for key, value in render_and_detect(maker, frontend, split, shard, n).items():
+            out[key].append(value)
     result = {key: np.stack(value) for key, value in out.items()}
     cache.mkdir(parents=True, exist_ok=True)
     np.savez(file, **result)

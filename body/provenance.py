@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import subprocess
 from pathlib import Path
 
@@ -14,3 +15,8 @@ def code_version() -> str:
         return out.stdout.strip()
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
+
+
+def file_digest(path: Path, length: int = 12) -> str:
+    """The first `length` hex digits of a file's SHA-256: which weights made a result."""
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()[:length]

@@ -1,4 +1,4 @@
-"""`rewind train`, `rewind distill` and `rewind track`."""
+"""`rewind train`, `rewind distill`, `rewind predict-upper` and `rewind track`."""
 
 from __future__ import annotations
 
@@ -33,6 +33,9 @@ def _training_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--upper-noise", type=float, default=0.0, metavar="M",
                    help="hand model: train on its true upper body plus an offset of this std (metres) per window "
                         "and keypoint, like the body model's errors in the cascade (default 0: the true upper body)")
+    p.add_argument("--upper-from", choices=("truth", "predicted"), default="truth",
+                   help="hand model: the upper body it is conditioned on in training and validation, the true one "
+                        "(the paper) or the body model's own, stored with the data by `rewind predict-upper`")
     p.add_argument("--init", metavar="MODEL.pt", help="fine-tune: start from this checkpoint's weights (same model)")
 
 
@@ -77,6 +80,27 @@ def add_parser(sub) -> None:
     distill.add_argument("--dim", type=int, metavar="D", help="feature width in place of the size's (for size studies)")
     _training_flags(distill)
     distill.set_defaults(run=run_distill)
+
+    predict = sub.add_parser(
+        "predict-upper",
+        help="store a body model's upper bodies with a dataset, for a hand model to train on",
+        description=(
+            "Track every clip of the given splits with a body model (offline, without an identity prior) "
+            "and store its upper body (head, neck, shoulders, elbows, wrists) beside the clip, in each "
+            "shard's predicted_upper.npy. A hand model trained with `--upper-from predicted` then learns "
+            "from the upper bodies it meets in the cascade rather than the true ones. Shards that have "
+            "them are kept, so a rerun resumes; SPLIT/predicted_upper.json records the body model and its "
+            "upper-body MPJPE."
+        ),
+        epilog=("Example: rewind predict-upper --body tracker/checkpoints/real-motion/body-student.pt "
+                "--data data/real-motion --splits train,val"),
+    )
+    predict.add_argument("--body", required=True, metavar="MODEL.pt", help="the cascade's body model")
+    predict.add_argument("--data", required=True, metavar="DIR", help="a dataset from `rewind synth dataset`")
+    predict.add_argument("--splits", default="train,val", help="comma-separated splits (default train,val)")
+    predict.add_argument("--seed", type=int, default=0, help="diffusion noise seed")
+    predict.add_argument("--json", action="store_true", help="print a JSON summary")
+    predict.set_defaults(run=run_predict_upper)
 
     track = sub.add_parser(
         "track",
@@ -130,7 +154,7 @@ def _train_config(args, one_step: bool):
     return TrainConfig(data=args.data, window=args.window, batch_size=args.batch_size, steps=args.steps,
                        learning_rate=args.lr, seed=args.seed, validate_every=args.validate_every,
                        checkpoint_every=args.validate_every, one_step=one_step, budget_hours=args.budget_hours,
-                       upper_noise_m=args.upper_noise)
+                       upper_noise_m=args.upper_noise, upper_from=args.upper_from)
 
 
 def run_train(args: argparse.Namespace) -> int:
@@ -162,6 +186,23 @@ def run_distill(args: argparse.Namespace) -> int:
     checkpoint = train(args.out, model, _train_config(args, one_step=True), teacher_path=args.teacher,
                        init_path=args.init)
     print(f"wrote {checkpoint}")
+    return 0
+
+
+def run_predict_upper(args: argparse.Namespace) -> int:
+    from tracker.predicted_upper import predict_split_upper
+
+    body = _model_file(args.body, "--body")
+    records = {}
+    for split in [s for s in args.splits.split(",") if s]:
+        try:
+            records[split] = predict_split_upper(args.data, split, body, args.seed, progress=not args.json)
+        except (FileNotFoundError, ValueError) as e:
+            raise CommandError(str(e)) from None
+        if not args.json:
+            print(f"{split}: upper bodies of {body} stored; their MPJPE {records[split]['upper_body_mpjpe_mm']} mm")
+    if args.json:
+        print_json({"data": args.data, "splits": records})
     return 0
 
 

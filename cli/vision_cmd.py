@@ -84,6 +84,28 @@ def add_parser(sub) -> None:
     calibrate.add_argument("--report", default="benchmarks/results/calibration.json", metavar="JSON")
     calibrate.set_defaults(run=run_calibrate)
 
+    detect = commands.add_parser(
+        "detect-split",
+        help="copy a benchmark split with the ego network's detections on its rendered clips (resumes)",
+        description=(
+            "Render every N-th clip of a benchmark split again (its motion, identity and camera poses, "
+            "checked against the stored keypoints), find the keypoints in both views with the ego "
+            "network, and write OUT/SPLIT with those detections in place of the simulated ones, every "
+            "other field, the identities and the exemplar pool as stored. A tracker fine-tuned on it "
+            "learns what the network's detections are worth. One shard at a time, so a rerun resumes; "
+            "OUT/dataset.json records the network's digest and the source."
+        ),
+        epilog=("Example: rewind vision detect-split --model vision/checkpoints/ego.pt --data data/real-motion "
+                "--split train --every 6 --out data/real-motion-detected"),
+    )
+    detect.add_argument("--model", required=True, metavar="MODEL.pt", help="ego network checkpoint")
+    detect.add_argument("--data", required=True, metavar="DIR", help="benchmark dataset (`rewind synth dataset`)")
+    detect.add_argument("--split", required=True, help="split to copy, e.g. train or val")
+    detect.add_argument("--every", type=int, default=1, metavar="N", help="keep every N-th clip (default 1: all)")
+    detect.add_argument("--out", required=True, metavar="DIR", help="dataset to write (or finish)")
+    detect.add_argument("--json", action="store_true", help="print a JSON summary")
+    detect.set_defaults(run=run_detect_split)
+
 
 def run_train(args: argparse.Namespace) -> int:
     from vision.config import EGO_NET, PHOTO_NET, HeatmapTrainConfig
@@ -187,4 +209,23 @@ def run_calibrate(args: argparse.Namespace) -> int:
     Path(args.report).write_text(json.dumps(report, indent=1) + "\n")
     print(json.dumps({"fitted_noise": report["fitted_noise"]}, indent=1))
     print(f"wrote {args.out_config} and {args.report}")
+    return 0
+
+
+def run_detect_split(args: argparse.Namespace) -> int:
+    from tracker.detected_dataset import build_detected_split
+
+    if not (Path(args.data) / "dataset.json").is_file():
+        raise CommandError(f"--data {args.data}: not a benchmark dataset (build it with `rewind synth dataset`)")
+    if not Path(args.model).is_file():
+        raise CommandError(f"--model {args.model}: no such file")
+    try:
+        summary = build_detected_split(args.data, args.out, args.split, args.model, args.every,
+                                       progress=not args.json)
+    except ValueError as e:
+        raise CommandError(str(e)) from None
+    if args.json:
+        print_json({"out": str(args.out), "split": args.split, **summary})
+    else:
+        print(f"wrote {summary['clips']} clips of {args.split} with the ego network's detections to {args.out}")
     return 0

@@ -86,3 +86,19 @@ THREADS=1 run hand-nodiffusion 3000 0.4 train --part hand --size teacher --no-di
 # not gain (the ablation's row: 48.5 mm hand against 48.8), so its 8.4 MB of weights are not
 # committed (.gitignore): this line rebuilds them for that row.
 run hand-student-noisy-upper 1600 0.35 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 5e-4 --init "$SHIP/hand-student.pt" --upper-noise 0.03
+# The students fine-tuned on what the image front-end sees: the ego network's detections on
+# every 6th training clip rendered again (171 clips, 10 s each) and on every validation clip
+# (`rewind vision detect-split`), from the shipped students at half their learning rate.
+DETECTED=${DETECTED:-data/real-motion-detected}
+if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "detect-split" == *"$ONLY"* ) ]]; then
+  rewind vision detect-split --model vision/checkpoints/ego.pt --data "$DATA" --split train --every 6 --out "$DETECTED"
+  rewind vision detect-split --model vision/checkpoints/ego.pt --data "$DATA" --split val --out "$DETECTED"
+fi
+# The hand student fine-tuned on the body student's own upper bodies (`rewind predict-upper`
+# stores them with the data; the teacher of the distillation still reads the true upper
+# body): kept only if the cascade's hand MPJPE gains. On one thread, beside other work:
+# 1,500 steps planned in 0.5 h from 1.15 s per step (60 steps measured on one thread).
+if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "hand-student-predicted-upper" == *"$ONLY"* ) ]]; then
+  rewind predict-upper --body "$SHIP/body-student.pt" --data "$DATA" --splits train,val
+fi
+THREADS=1 run hand-student-predicted-upper 1500 0.5 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 5e-4 --init "$SHIP/hand-student.pt" --upper-from predicted

@@ -55,6 +55,7 @@ POOL_STRIDE = 4
 POOL_FIRST_CLIP_SEED = 1_000_000
 FIELDS = ("keypoints", "camera_poses", "detections", "visible", "identity_seed", "clip_seed", "source", "style",
           "content")
+PREDICTED_UPPER = "predicted_upper.npy"  # optional per shard: (N, T, 8, 3), see tracker.predicted_upper
 
 
 @dataclass(frozen=True)
@@ -421,7 +422,8 @@ class WindowDataset(torch.utils.data.Dataset):
     """T-frame windows of a split on disk, with their identity's priors.
 
     Items: keypoints (T, 56, 3), camera_poses (T, 2, 4, 4), detections (T, 2, 56, 3),
-    visible (T, 2, 56), height (1,), shape (6,), bone_lengths (52,), exemplars (10, 56, 3).
+    visible (T, 2, 56), height (1,), shape (6,), bone_lengths (52,), exemplars (10, 56, 3),
+    and predicted_upper (T, 8, 3) where the split has the body model's upper bodies.
     With an exemplar pool the exemplars are the clip's fixed ones, or with
     `resample_exemplars` a new draw for every item (so that an identity's exemplars
     cannot be memorised as a code), from the generator seeded by `seed`.
@@ -432,11 +434,16 @@ class WindowDataset(torch.utils.data.Dataset):
         folder = Path(root) / split
         if not folder.is_dir():
             raise FileNotFoundError(f"{folder}: no such split; build it with `rewind synth dataset`")
-        self.shards = [
-            {key: np.load(shard / f"{key}.npy", mmap_mode="r") for key in FIELDS}
-            for shard in sorted(folder.glob("shard-[0-9]*"))
-            if not shard.name.endswith(".partial")
-        ]
+        shards = split_shards(root, split)
+        self.shards = [{key: np.load(shard / f"{key}.npy", mmap_mode="r") for key in FIELDS} for shard in shards]
+        # the body model's upper bodies (`tracker.predicted_upper`), where every shard has them
+        predicted = [(shard / PREDICTED_UPPER).exists() for shard in shards]
+        if any(predicted) and not all(predicted):
+            raise ValueError(f"{folder}: only {sum(predicted)} of {len(shards)} shards have {PREDICTED_UPPER}; "
+                             "finish predicting them (`rewind predict-upper`)")
+        for shard, arrays in zip(shards, self.shards):
+            if all(predicted):
+                arrays["predicted_upper"] = np.load(shard / PREDICTED_UPPER, mmap_mode="r")
         priors = json.loads((folder / "identities.json").read_text())
         self.priors = {int(s): prior_tensors(IdentityPrior.from_dict(p)) for s, p in priors.items()}
         self.pool = ExemplarPool.load(folder, [int(s) for s in priors])
@@ -457,7 +464,8 @@ class WindowDataset(torch.utils.data.Dataset):
         k, n, start = self.index[i]
         shard = self.shards[k]
         window = slice(start, start + self.window)
-        item = {key: torch.as_tensor(np.array(shard[key][n, window])) for key in FIELDS[:4]}
+        item = {key: torch.as_tensor(np.array(shard[key][n, window]))
+                for key in (*FIELDS[:4], "predicted_upper") if key in shard}
         identity = int(shard["identity_seed"][n])
         item.update(self.priors[identity])
         if self.pool is not None:

@@ -56,3 +56,16 @@ def enrolment_photos(anny_body, tmp_path_factory):
     argv = ["synth", "photos", "--out", str(folder), "--identity-seed", "100001", "--sidecars", "--noise-px", "3"]
     assert rewind_main(argv) == 0
     return folder
+
+
+@pytest.fixture(scope="session")
+def tiny_benchmark(anny_body, tmp_path_factory):
+    """A benchmark of one identity: 3 training clips of 24 frames, 2 clips per shard."""
+    from synth.dataset import BenchmarkConfig, SplitConfig, build_dataset
+
+    config = BenchmarkConfig(
+        name="tiny",
+        splits={"train": SplitConfig(identities=1, first_identity_seed=0, clips_per_identity=3, clip_frames=24)},
+        mocap_fraction=0.0, shard_clips=2,
+    )
+    return build_dataset(tmp_path_factory.mktemp("benchmark") / "tiny", config, progress=False)

@@ -248,6 +248,25 @@ def test_upper_body_noise_changes_the_hand_models_condition_only_when_asked():
     assert loss(0.05) != loss(0.0)
 
 
+def test_the_distilling_teacher_reads_the_true_upper_body_whatever_the_student_reads():
+    from tracker.config import TrainConfig
+    from tracker.train import training_losses
+
+    student, teacher = tiny(part="hand"), tiny(part="hand", dim=64)
+    x, obs, cam, _, upper = inputs(student)
+    batch = {"observations": obs, "camera": cam, "prior": None, "target": x,
+             "keypoints": torch.zeros(B, T, 56, 3), "frames": torch.eye(4).repeat(B, T, 1, 1)}
+
+    def terms(student_upper, true_upper):
+        out = training_losses(student, {**batch, "upper": student_upper, "true_upper": true_upper}, NoiseSchedule(),
+                              TrainConfig(one_step=True), 0, teacher, generator=torch.Generator().manual_seed(0))
+        return float(out["simple"].detach()), float(out["distill"].detach())
+
+    predicted = upper + 0.1
+    assert terms(predicted, upper)[0] == terms(predicted, predicted)[0]  # the student reads its own
+    assert terms(predicted, upper)[1] != terms(predicted, predicted)[1]  # the teacher the true one
+
+
 @pytest.mark.slow
 def test_a_run_stops_when_its_cpu_budget_is_spent_and_says_so(anny_body, tmp_path):
     import json

@@ -109,6 +109,9 @@ class TrainConfig:
     # body, standing in for the body model's errors it meets in the cascade (0: the paper's
     # true upper body)
     upper_noise_m: float = 0.0
+    # hand model: "truth", or "predicted", the body model's own upper bodies stored with the
+    # data (`rewind predict-upper`), in training and validation alike
+    upper_from: str = "truth"
     # the gradient's norm is clipped to this (None: never): a paper-width student at
     # learning rate 1e-3 diverged without it (val MPJPE 59 -> 158 mm within 500 steps)
     max_grad_norm: float | None = 1.0

@@ -41,18 +41,28 @@ from tracker.networks import Denoiser
 PRIOR_KEY = {"height": "height", "shape": "shape", "bones": "bone_lengths", "exemplar": "exemplars"}
 
 
-def batch_inputs(batch: dict[str, torch.Tensor], rig: StereoRig, config: DenoiserConfig) -> dict[str, Any]:
-    """A batch of windows (synth.dataset items) -> the network's inputs and targets."""
+def batch_inputs(batch: dict[str, torch.Tensor], rig: StereoRig, config: DenoiserConfig,
+                 upper_from: str = "truth") -> dict[str, Any]:
+    """A batch of windows (synth.dataset items) -> the network's inputs and targets. A hand
+    model's upper body is the true one, or with `upper_from="predicted"` the body model's
+    (the items' predicted_upper); "true_upper" is the true one either way."""
     poses = batch["camera_poses"].float()
     frames = local_frames(device_poses(poses, rig))
     keypoints = batch["keypoints"].float()
+    true_upper = upper_body(keypoints, frames) if config.part == "hand" else None
+    upper = true_upper
+    if config.part == "hand" and upper_from == "predicted":
+        if "predicted_upper" not in batch:
+            raise ValueError("the data has no predicted upper bodies; write them with `rewind predict-upper`")
+        upper = to_local(batch["predicted_upper"].float(), frames)
     return {
         "observations": observation_features(batch["detections"].float(), poses, frames, rig),
         "camera": camera_features(poses, frames),
         "frames": frames,
         "keypoints": keypoints,
         "target": targets(config.part, keypoints, frames),
-        "upper": upper_body(keypoints, frames) if config.part == "hand" else None,
+        "upper": upper,
+        "true_upper": true_upper,
         "prior": batch[PRIOR_KEY[config.prior]].float() if config.prior != "none" else None,
     }
 
@@ -126,7 +136,10 @@ def training_losses(model, inputs, schedule: NoiseSchedule, config: TrainConfig,
         seen = teacher.normalize(net.denormalize(pred.detach()))
         noisy = schedule.add_noise(seen, k_small, torch.randn(target.shape, generator=generator))
         with torch.no_grad():
-            teacher_out = net.normalize(teacher.denormalize(denoise(teacher, inputs, noisy, k_small, withheld)[0]))
+            # the teacher reads the true upper body: its fingers are the target, not its errors
+            teacher_inputs = {**inputs, "upper": inputs["true_upper"]}
+            teacher_out = net.normalize(teacher.denormalize(denoise(teacher, teacher_inputs, noisy, k_small,
+                                                                    withheld)[0]))
         terms["distill"] = w.distill * losses.distill(pred, teacher_out)
     terms["total"] = sum(terms.values())
     return terms
@@ -141,7 +154,8 @@ def _distributed() -> tuple[int, int]:
 
 
 @torch.no_grad()
-def validate(model: Denoiser, loader, rig: StereoRig, schedule: NoiseSchedule, steps: int, seed: int) -> dict[str, float]:
+def validate(model: Denoiser, loader, rig: StereoRig, schedule: NoiseSchedule, steps: int, seed: int,
+             upper_from: str = "truth") -> dict[str, float]:
     """MPJPE (mm) of the model's samples on the validation windows: body keypoints for the
     body and joint models, wrist-relative fingers for the hand model."""
     from tracker.metrics import mpjpe_body, mpjpe_hand
@@ -149,7 +163,7 @@ def validate(model: Denoiser, loader, rig: StereoRig, schedule: NoiseSchedule, s
     generator = torch.Generator().manual_seed(seed)
     errors = []
     for batch in loader:
-        inputs = batch_inputs(batch, rig, model.config)
+        inputs = batch_inputs(batch, rig, model.config, upper_from)
         x0 = sample(model, inputs, schedule, steps, generator)
         gt = inputs["keypoints"]
         # the hand model's fingers hang from the true wrists here
@@ -233,7 +247,7 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
                 # the raised velocity and foot weights need a gentler step
                 for group in optimiser.param_groups:
                     group["lr"] = config.learning_rate * config.losses.late_lr_scale
-            terms = training_losses(wrapped, batch_inputs(batch, rig, model_config), schedule, config, step, teacher)
+            terms = training_losses(wrapped, batch_inputs(batch, rig, model_config, config.upper_from), schedule, config, step, teacher)
             optimiser.zero_grad()
             terms["total"].backward()
             if config.max_grad_norm is not None:
@@ -250,7 +264,7 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
                 if val_set is not None:
                     model.eval()
                     val_loader = torch.utils.data.DataLoader(val_set, batch_size=config.batch_size)
-                    record.update(validate(model, val_loader, rig, schedule, sample_steps, config.seed))
+                    record.update(validate(model, val_loader, rig, schedule, sample_steps, config.seed, config.upper_from))
                     if record["val_mpjpe_mm"] < best:
                         best = record["val_mpjpe_mm"]
                         # the file that is shipped: float16 weights
