@@ -135,16 +135,18 @@ def main(argv: list[str] | None = None) -> int:
              "simulated": gross_errors(simulated_detections(data, args.split, args.max_clips), found["uv"], visible)}
     torch.set_num_threads(1)
     images = list(found["detections"])
+    # a hand student of its own for the front-end where one is shipped, else the cascade's
+    images_hand = "hand-student-images" if (checkpoints / "hand-student-images.pt").is_file() else "hand-student"
     rows = []
     for label, method, detections in (
         ("Triangulation, from simulated keypoints", Method("triangulate", deterministic=True), None),
         ("Triangulation, from images", Method("triangulate", deterministic=True), images),
         ("REWIND student, from simulated keypoints", _cascade(checkpoints, "body-student", "hand-student"), None),
         ("REWIND student, from images", _cascade(checkpoints, "body-student", "hand-student"), images),
-        ("REWIND student fine-tuned on calibrated noise, from images",
-         _cascade(checkpoints, "body-student-images", "hand-student-images"), images),
-        ("REWIND student fine-tuned on calibrated noise, from simulated keypoints",
-         _cascade(checkpoints, "body-student-images", "hand-student-images"), None),
+        (f"REWIND student fine-tuned for the front-end (body-student-images, {images_hand}), from images",
+         _cascade(checkpoints, "body-student-images", images_hand), images),
+        (f"REWIND student fine-tuned for the front-end (body-student-images, {images_hand}), "
+         "from simulated keypoints", _cascade(checkpoints, "body-student-images", images_hand), None),
     ):
         if method is None:
             rows.append({"method": label, "missing": "no checkpoint"})

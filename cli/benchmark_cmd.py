@@ -143,6 +143,8 @@ def _ablation_rows(directory: Path, data: Path):
             ("REWIND (distilled one-step student)", _cascade(directory, "body-student", "hand-student")),
             ("REWIND, hand student trained on noisy upper bodies",
              _cascade(directory, "body-student", "hand-student-noisy-upper", hand_required=True)),
+            ("REWIND, hand student trained on the true upper body (the paper)",
+             _cascade(directory, "body-student", "hand-student-true-upper", hand_required=True)),
             ("Multi-Step (10-step teacher)", _cascade(directory, "body-teacher", "hand-teacher"))]
 
 

@@ -1,12 +1,11 @@
 """The body model's own upper bodies on a benchmark split, for a hand model that learns
 from the upper bodies it meets in the cascade.
 
-The hand model hangs the fingers from the upper body it is given. Trained on the true
-upper body (the paper), it trusts that body's forearms: in the cascade on the real-motion
-validation split its hand MPJPE is 42.2 mm from the body model's upper body against 29.3
-from the true one. `predict_split_upper` stores the body model's offline prediction of
-every clip's upper body (`predicted_upper.npy` in each shard, world coordinates), which
-`rewind distill --upper-from predicted` then trains on.
+The hand model orients the fingers by the upper body it is given. Trained on the true
+upper body (the paper), it trusts that body's forearms, and in the cascade it meets the
+body model's errors instead. `predict_split_upper` stores the body model's offline
+prediction of every clip's upper body (`predicted_upper.npy` in each shard, world
+coordinates), which `rewind distill --upper-from predicted` then trains on.
 """
 
 from __future__ import annotations
