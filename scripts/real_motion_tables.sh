@@ -16,5 +16,9 @@ for split in test test_novel; do
   rewind benchmark table1 --data "$DATA" --checkpoints "$CKPT" --split "$split" --seeds "$SEEDS" --out "$OUT/table1-$split"
 done
 rewind benchmark ablation --data "$DATA" --checkpoints "$CKPT" --seeds "$SEEDS" --out "$OUT/ablation"
+rewind benchmark ablation --data "$DATA" --checkpoints "$CKPT" --split test_novel --seeds "$SEEDS" \
+  --out "$OUT/ablation-test_novel"
+# from images: every test clip rendered again through the ego front-end (cached in data/frontend-cache)
+python -m benchmarks.frontend --data "$DATA" --checkpoints "$CKPT" --seeds "$SEEDS" --out "$OUT/frontend"
 rewind benchmark exemplars --data "$DATA" --checkpoints "$CKPT" --seeds "$SEEDS" --out "$OUT/exemplars"
 rewind benchmark length --data "$DATA" --checkpoints "$CKPT" --seeds "$SEEDS" --out "$OUT/length"
