@@ -1,4 +1,5 @@
-"""The image front-end on the Table 1 test split: its 2D errors per view, how its gross
+"""The image front-end on the Table 1 test split: its 2D errors per view and per body
+keypoint (`keypoint_errors`: with their median offset), how its gross
 errors fall beside the simulated detector's (`gross_errors`), and tracking from its
 detections against tracking from the simulated keypoints.
 
@@ -73,6 +74,27 @@ def view_errors(found: dict) -> dict:
     return out
 
 
+def keypoint_errors(found: dict) -> dict:
+    """Per body keypoint, over both views' visible and detected ones: how many, the median
+    2D error and the median signed offset (u right, v down, rig pixels). A noise model of
+    independent errors has offsets near 0; a front-end that places a keypoint elsewhere
+    than the synthetic definition does not."""
+    from body import skeleton
+
+    det, uv = found["detections"], found["uv"]
+    hit = found["in_view"] & ~found["occluded"] & (det[..., 2] > 0)
+    offset = det[..., :2] - uv
+    out = {}
+    for name, k in list(skeleton.INDEX.items())[:skeleton.NUM_BODY]:
+        o = offset[..., k, :][hit[..., k]]
+        if len(o) < 20:  # too few to say
+            continue
+        out[name] = {"count": int(len(o)), "median_px": round(float(np.median(np.linalg.norm(o, axis=-1))), 2),
+                     "median_du_px": round(float(np.median(o[:, 0])), 2),
+                     "median_dv_px": round(float(np.median(o[:, 1])), 2)}
+    return out
+
+
 GROSS_PX = 20.0  # a detection this far from the truth is a gross error
 LASTING_FRAMES = 5  # ... and one in a run of this many frames a lasting one
 
@@ -130,6 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     data, checkpoints = Path(args.data), Path(args.checkpoints)
     found = rendered_detections(data, args.split, Path(args.frontend), args.max_clips, Path(args.cache))
     errors = view_errors(found)
+    per_keypoint = keypoint_errors(found)
     visible = found["in_view"] & ~found["occluded"]
     gross = {"front-end": gross_errors(found["detections"], found["uv"], visible),
              "simulated": gross_errors(simulated_detections(data, args.split, args.max_clips), found["uv"], visible)}
@@ -161,7 +184,7 @@ def main(argv: list[str] | None = None) -> int:
                + (f" --max-clips {args.max_clips}" if args.max_clips else ""))
     report = {"title": f"Image front-end on the {args.split} split of {args.data}", "command": command,
               "code_version": code_version(), "clips": int(len(images)), "frames": int(sum(len(d) for d in images)),
-              "view_errors": errors, "gross_errors": gross, "rows": rows}
+              "view_errors": errors, "keypoint_errors": per_keypoint, "gross_errors": gross, "rows": rows}
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(f"{args.out}.json").write_text(json.dumps(report, indent=1) + "\n")
     Path(f"{args.out}.md").write_text(_markdown(report))
@@ -177,6 +200,11 @@ def _markdown(report: dict) -> str:
     for key, row in report["view_errors"].items():
         lines.append(f"| {key} | {row['mean_px']:.2f} | {row['median_px']:.2f} | {row['detected']:.3f} | "
                      f"{row['pck@5px']:.3f} | {row['pck@10px']:.3f} |")
+    lines += ["", "## Visible body keypoints, both views (rig pixels; u right, v down)", "",
+              "| Keypoint | detected | median px | median du | median dv |", "|---|---|---|---|---|"]
+    for name, row in report["keypoint_errors"].items():
+        lines.append(f"| {name} | {row['count']} | {row['median_px']:.2f} | {row['median_du_px']:.2f} | "
+                     f"{row['median_dv_px']:.2f} |")
     columns = list(next(iter(report["gross_errors"].values())))
     lines += ["", f"## Gross errors (over {GROSS_PX:g} px) on the visible body keypoints, both views", "",
               "| Detector | " + " | ".join(columns) + " |", "|---|" + "---|" * len(columns)]

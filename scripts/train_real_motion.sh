@@ -82,7 +82,7 @@ THREADS=1 run body-nodiffusion 13000 0.9 train --part body --size teacher --prio
 THREADS=1 run perframe-joint 2800 0.5 train --part joint --per-frame
 THREADS=1 run hand-nodiffusion 3000 0.4 train --part hand --size teacher --no-diffusion
 # The hand student fine-tuned on noisy upper bodies (a 3 cm offset per window and keypoint,
-# like the body model's errors in the cascade), from the shipped hand student: kept only if
+# like the body model's errors in the cascade), from the true-upper hand student: kept only if
 # the cascade's hand MPJPE gains. 1,600 steps planned in 0.35 h from 0.70 s per step. It did
 # not gain (the ablation's row: 48.5 mm hand against 48.8), so its 8.4 MB of weights are not
 # committed (.gitignore): this line rebuilds them for that row.

@@ -441,8 +441,8 @@ class WindowDataset(torch.utils.data.Dataset):
         if any(predicted) and not all(predicted):
             raise ValueError(f"{folder}: only {sum(predicted)} of {len(shards)} shards have {PREDICTED_UPPER}; "
                              "finish predicting them (`rewind predict-upper`)")
-        for shard, arrays in zip(shards, self.shards):
-            if all(predicted):
+        if all(predicted):
+            for shard, arrays in zip(shards, self.shards):
                 arrays["predicted_upper"] = np.load(shard / PREDICTED_UPPER, mmap_mode="r")
         priors = json.loads((folder / "identities.json").read_text())
         self.priors = {int(s): prior_tensors(IdentityPrior.from_dict(p)) for s, p in priors.items()}

@@ -1,8 +1,9 @@
-"""How the front-end benchmark tells lasting gross errors from one-frame ones."""
+"""How the front-end benchmark describes a detector's errors: lasting gross errors against
+one-frame ones, and the offset of a keypoint placed elsewhere than its definition."""
 
 import numpy as np
 
-from benchmarks.frontend import GROSS_PX, LASTING_FRAMES, gross_errors
+from benchmarks.frontend import GROSS_PX, LASTING_FRAMES, gross_errors, keypoint_errors
 
 
 def _clip(gross_frames: list[int], frames: int = 20):
@@ -21,3 +22,16 @@ def test_a_run_of_gross_errors_counts_as_lasting_and_scattered_ones_do_not():
     assert scattered[f"gross_in_runs_of_{LASTING_FRAMES}_frames"] == 0.0
     assert lasting["gross_of_detected"] == scattered["gross_of_detected"] == round(5 / (20 * 2 * 16), 4)
     assert lasting["confidence_gross"] == 0.3 and lasting["confidence_other"] == 0.8
+
+
+def test_a_keypoint_placed_off_its_definition_shows_as_a_median_offset():
+    frames = 30
+    uv = np.full((1, frames, 2, 56, 2), 100.0)
+    detections = np.concatenate([uv, np.full((1, frames, 2, 56, 1), 0.8)], axis=-1)
+    detections[..., 8, 1] += 6.0  # left hip drawn 6 px lower in the image
+    detections[:, 5:, :, 0, 2] = 0.0  # the head found in 10 views only: too few to say
+    found = {"detections": detections, "uv": uv, "in_view": np.ones((1, frames, 2, 56), dtype=bool),
+             "occluded": np.zeros((1, frames, 2, 56), dtype=bool)}
+    rows = keypoint_errors(found)
+    assert rows["left_hip"] == {"count": 60, "median_px": 6.0, "median_du_px": 0.0, "median_dv_px": 6.0}
+    assert rows["right_hip"]["median_px"] == 0.0 and "head" not in rows

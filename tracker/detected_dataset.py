@@ -16,6 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
+from body.provenance import code_version, file_digest
 from synth.dataset import FIELDS, BenchmarkConfig, ClipMaker, ExemplarPool, split_shards
 
 
@@ -93,8 +94,6 @@ def build_detected_split(data: str | Path, out: str | Path, split: str, frontend
         if (data / split / name).exists():
             shutil.copyfile(data / split / name, folder / name)
     shutil.copyfile(data / "rig.json", out / "rig.json")
-    from body.provenance import code_version, file_digest
-
     summary_path = out / "dataset.json"
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {
         key: summary_in[key] for key in summary_in if key != "splits"} | {"splits": {}}
