@@ -96,13 +96,15 @@ def add_parser(sub) -> None:
             "OUT/dataset.json records the network's digest and the source."
         ),
         epilog=("Example: rewind vision detect-split --model vision/checkpoints/ego.pt --data data/real-motion "
-                "--split train --every 6 --out data/real-motion-detected"),
+                "--split train --every 2 --workers 2 --out data/real-motion-detected-2"),
     )
     detect.add_argument("--model", required=True, metavar="MODEL.pt", help="ego network checkpoint")
     detect.add_argument("--data", required=True, metavar="DIR", help="benchmark dataset (`rewind synth dataset`)")
     detect.add_argument("--split", required=True, help="split to copy, e.g. train or val")
     detect.add_argument("--every", type=int, default=1, metavar="N", help="keep every N-th clip (default 1: all)")
     detect.add_argument("--out", required=True, metavar="DIR", help="dataset to write (or finish)")
+    detect.add_argument("--workers", type=int, default=1, metavar="N",
+                        help="shards rendered at once, one process and one thread each (default 1)")
     detect.add_argument("--json", action="store_true", help="print a JSON summary")
     detect.set_defaults(run=run_detect_split)
 
@@ -221,7 +223,7 @@ def run_detect_split(args: argparse.Namespace) -> int:
         raise CommandError(f"--model {args.model}: no such file")
     try:
         summary = build_detected_split(args.data, args.out, args.split, args.model, args.every,
-                                       progress=not args.json)
+                                       workers=args.workers, progress=not args.json)
     except ValueError as e:
         raise CommandError(str(e)) from None
     if args.json:

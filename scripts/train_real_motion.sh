@@ -88,11 +88,13 @@ THREADS=1 run hand-nodiffusion 3000 0.4 train --part hand --size teacher --no-di
 # committed (.gitignore): this line rebuilds them for that row.
 run hand-student-noisy-upper 1600 0.35 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 5e-4 --init "$SHIP/hand-student-true-upper.pt" --upper-noise 0.03
 # The students fine-tuned on what the image front-end sees: the ego network's detections on
-# every 6th training clip rendered again (160 clips, 10 s each) and on every validation clip
-# (`rewind vision detect-split`), from the shipped students at half their learning rate.
-DETECTED=${DETECTED:-data/real-motion-detected}
+# every 2nd training clip rendered again (480 clips, 10 s each on one core, two at once) and on
+# every validation clip (`rewind vision detect-split`), from the shipped students at half
+# their learning rate. (Every 6th clip, 160, left the body student 43 mm off in its upper
+# body on its training clips against 70 mm on validation: too few clips.)
+DETECTED=${DETECTED:-data/real-motion-detected-2}
 if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "detect-split" == *"$ONLY"* ) ]]; then
-  rewind vision detect-split --model vision/checkpoints/ego.pt --data "$DATA" --split train --every 6 --out "$DETECTED"
+  rewind vision detect-split --model vision/checkpoints/ego.pt --data "$DATA" --split train --every 2 --workers 2 --out "$DETECTED"
   rewind vision detect-split --model vision/checkpoints/ego.pt --data "$DATA" --split val --out "$DETECTED"
 fi
 # The cascade's hand student: the one on the true upper body fine-tuned on the body student's
@@ -110,9 +112,9 @@ THREADS=1 run hand-student 1500 0.5 distill --teacher "$SHIP/hand-teacher.pt" --
 run body-student-images 7500 0.75 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2.5e-4 --init "$SHIP/body-student.pt" --data "$DETECTED"
 # The hand student fine-tuned the same way: on the front-end's detections, given the upper
 # bodies body-student-images makes from them (`rewind predict-upper` on the detect-split
-# data). On one thread, beside the benchmarks: 1,000 steps planned in 0.4 h from 1.3 s per
-# step (the hand student's fine-tune on one thread, above).
+# data). On one thread, beside the tests: 1,500 steps planned in 0.5 h from 1.2 s per step
+# (the hand student's fine-tune on one thread, above).
 if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "hand-student-images" == *"$ONLY"* ) ]]; then
   rewind predict-upper --body "$SHIP/body-student-images.pt" --data "$DETECTED" --splits train,val
 fi
-THREADS=1 run hand-student-images 1000 0.4 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 2.5e-4 --init "$SHIP/hand-student.pt" --data "$DETECTED" --upper-from predicted
+THREADS=1 run hand-student-images 1500 0.5 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 2.5e-4 --init "$SHIP/hand-student.pt" --data "$DETECTED" --upper-from predicted

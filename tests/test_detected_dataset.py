@@ -71,6 +71,16 @@ def test_a_rerun_keeps_the_finished_shards(source, detected):
     assert [(s / "detections.npy").stat().st_mtime_ns for s in shards] == stamps
 
 
+def test_worker_processes_write_what_one_process_writes(source, detected, tmp_path):
+    out, _ = detected
+    build_detected_split(source, tmp_path / "parallel", "train", EGO, every=2, workers=2, progress=False)
+    for key in FIELDS:
+        if key != "detections":
+            np.testing.assert_array_equal(_stacked(tmp_path / "parallel", key), _stacked(out, key))
+    # to within float rounding: the workers run the network on one thread each
+    np.testing.assert_allclose(_stacked(tmp_path / "parallel", "detections"), _stacked(out, "detections"), atol=1e-3)
+
+
 def test_the_copy_may_not_overwrite_its_source(source):
     with pytest.raises(ValueError, match="must not overwrite"):
         build_detected_split(source, source, "train", EGO)

@@ -41,54 +41,91 @@ def render_and_detect(maker: ClipMaker, frontend, split: str, shard: Path, n: in
     return {"detections": detections, **{key: sim.observations[key] for key in ("uv", "in_view", "occluded")}}
 
 
+def _write_detected_shard(maker: ClipMaker, frontend, split: str, shard: Path, chosen: list[int], final: Path,
+                          tick=None) -> int:
+    """Write `final`: clips `chosen` of `shard` with the front-end's detections, every other
+    field as stored. Whole or not at all (a `.partial` folder renamed at the end), so a
+    rerun resumes. `tick(1)` is called after each clip. Returns the number of clips written."""
+    detections = []
+    for n in chosen:
+        detections.append(render_and_detect(maker, frontend, split, shard, n)["detections"])
+        if tick is not None:
+            tick(1)
+    tmp = final.with_name(final.name + ".partial")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir()
+    for key in FIELDS:
+        values = np.stack(detections).astype(np.float32) if key == "detections" else np.load(shard / f"{key}.npy")[chosen]
+        np.save(tmp / f"{key}.npy", values)
+    tmp.rename(final)
+    return len(chosen)
+
+
+_worker: dict = {}  # a worker process's clip maker and front-end, built once per process
+
+
+def _start_worker(config: dict, frontend_path: str) -> None:
+    import torch
+
+    from tracker.frontend import EgoFrontEnd
+
+    torch.set_num_threads(1)  # one core per worker
+    _worker.update(maker=ClipMaker(BenchmarkConfig.from_dict(config)), frontend=EgoFrontEnd.load(Path(frontend_path)))
+
+
+def _write_in_worker(split: str, shard: Path, chosen: list[int], final: Path) -> int:
+    return _write_detected_shard(_worker["maker"], _worker["frontend"], split, shard, chosen, final)
+
+
 def build_detected_split(data: str | Path, out: str | Path, split: str, frontend_path: str | Path,
-                         every: int = 1, progress: bool = True) -> dict:
+                         every: int = 1, workers: int = 1, progress: bool = True) -> dict:
     """Write `out/split`: every `every`-th clip of `data/split`, with the front-end's
     detections in place of the simulated ones and every other field as stored. One
-    output shard per input shard, written whole, so a rerun resumes. The split's
-    identities and exemplar pool are copied, and `out/dataset.json` records where the
-    detections came from. Returns the split's summary."""
+    output shard per input shard, written whole, so a rerun resumes; `workers` > 1 renders
+    that many shards at once, one process and one thread each. The split's identities and
+    exemplar pool are copied, and `out/dataset.json` records where the detections came
+    from. Returns the split's summary."""
     from body.progress import progress_bar
-    from tracker.frontend import EgoFrontEnd
 
     data, out = Path(data), Path(out)
     if every < 1:
         raise ValueError(f"every must be >= 1, not {every}")
+    if workers < 1:
+        raise ValueError(f"workers must be >= 1, not {workers}")
     if data.resolve() == out.resolve():
         raise ValueError("the detected copy must not overwrite its source dataset")
     summary_in = json.loads((data / "dataset.json").read_text())
     config = BenchmarkConfig.from_dict(summary_in["config"])
     if split not in config.splits:
         raise ValueError(f"{data} has no split {split!r} (it has {', '.join(config.splits)})")
-    maker = ClipMaker(config)
-    frontend = EgoFrontEnd.load(Path(frontend_path))
     folder = out / split
     folder.mkdir(parents=True, exist_ok=True)
-    shards = split_shards(data, split)
     offset, plan = 0, []
-    for shard in shards:
+    for shard in split_shards(data, split):
         count = len(np.load(shard / "clip_seed.npy"))
         # a global stride, so that the chosen clips spread over identities and clip seeds
         plan.append((shard, [n for n in range(count) if (offset + n) % every == 0]))
         offset += count
-    bar = progress_bar(total=sum(len(chosen) for _, chosen in plan), desc=f"render + detect {split}",
-                       unit="clip", disable=not progress)
-    for shard, chosen in plan:
-        final = folder / shard.name
-        if final.exists() or not chosen:
-            bar.update(len(chosen))
-            continue
-        detections = []
-        for n in chosen:
-            detections.append(render_and_detect(maker, frontend, split, shard, n)["detections"])
-            bar.update(1)
-        tmp = final.with_name(final.name + ".partial")
-        shutil.rmtree(tmp, ignore_errors=True)
-        tmp.mkdir()
-        for key in FIELDS:
-            values = np.stack(detections) if key == "detections" else np.load(shard / f"{key}.npy")[chosen]
-            np.save(tmp / f"{key}.npy", values.astype(np.float32) if key == "detections" else values)
-        tmp.rename(final)
+    clips = sum(len(chosen) for _, chosen in plan)
+    todo = [(shard, chosen, folder / shard.name) for shard, chosen in plan
+            if chosen and not (folder / shard.name).exists()]
+    bar = progress_bar(total=clips, desc=f"render + detect {split}", unit="clip", disable=not progress)
+    bar.update(clips - sum(len(chosen) for _, chosen, _ in todo))
+    if todo and (workers == 1 or len(todo) == 1):
+        from tracker.frontend import EgoFrontEnd
+
+        maker, frontend = ClipMaker(config), EgoFrontEnd.load(Path(frontend_path))
+        for shard, chosen, final in todo:
+            _write_detected_shard(maker, frontend, split, shard, chosen, final, tick=bar.update)
+    elif todo:
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor, as_completed
+
+        # spawned, not forked: a forked child would inherit this process's torch thread pool
+        with ProcessPoolExecutor(min(workers, len(todo)), mp_context=multiprocessing.get_context("spawn"),
+                                 initializer=_start_worker, initargs=(summary_in["config"], str(frontend_path))) as pool:
+            for done in as_completed([pool.submit(_write_in_worker, split, *job) for job in todo]):
+                bar.update(done.result())
     bar.close()
     for name in ("identities.json", ExemplarPool.FILE):
         if (data / split / name).exists():
@@ -97,7 +134,6 @@ def build_detected_split(data: str | Path, out: str | Path, split: str, frontend
     summary_path = out / "dataset.json"
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else {
         key: summary_in[key] for key in summary_in if key != "splits"} | {"splits": {}}
-    clips = sum(len(chosen) for _, chosen in plan)
     summary["splits"][split] = {
         "clips": clips, "frames_per_clip": config.splits[split].clip_frames, "shards": len(plan),
         "detections": {"front_end": str(frontend_path), "front_end_digest": file_digest(Path(frontend_path)),
