@@ -51,12 +51,12 @@ def _write_detected_shard(maker: ClipMaker, frontend, split: str, shard: Path, c
         detections.append(render_and_detect(maker, frontend, split, shard, n)["detections"])
         if tick is not None:
             tick(1)
+    found = np.stack(detections).astype(np.float32)
     tmp = final.with_name(final.name + ".partial")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir()
     for key in FIELDS:
-        values = np.stack(detections).astype(np.float32) if key == "detections" else np.load(shard / f"{key}.npy")[chosen]
-        np.save(tmp / f"{key}.npy", values)
+        np.save(tmp / f"{key}.npy", found if key == "detections" else np.load(shard / f"{key}.npy")[chosen])
     tmp.rename(final)
     return len(chosen)
 
@@ -122,8 +122,9 @@ def build_detected_split(data: str | Path, out: str | Path, split: str, frontend
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
         # spawned, not forked: a forked child would inherit this process's torch thread pool
-        with ProcessPoolExecutor(min(workers, len(todo)), mp_context=multiprocessing.get_context("spawn"),
-                                 initializer=_start_worker, initargs=(summary_in["config"], str(frontend_path))) as pool:
+        context = multiprocessing.get_context("spawn")
+        with ProcessPoolExecutor(min(workers, len(todo)), mp_context=context, initializer=_start_worker,
+                                 initargs=(summary_in["config"], str(frontend_path))) as pool:
             for done in as_completed([pool.submit(_write_in_worker, split, *job) for job in todo]):
                 bar.update(done.result())
     bar.close()
