@@ -319,12 +319,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     def _track(clip, identity, prior, model, seed, viz, inputs):
         from body.keypoint_file import KeypointSequence
-        from tracker.pipeline import InputError, ModelError, clip_detections, shipped_cascade, track_clip
+        from tracker.pipeline import InputError, ModelError, clip_detections, clip_inputs, shipped_cascade, track_clip
 
         start = time.perf_counter()
         try:
+            inputs = clip_inputs(clip, inputs)
+            cascade = shipped_cascade(model, prior, inputs)  # before the images are read
             detections, inputs = clip_detections(clip, inputs)
-            cascade = shipped_cascade(model, prior)
             keypoints = track_clip(cascade, clip.rig, detections, clip.camera_poses, identity,
                                    use_prior=prior != "none", seed=seed)
         except (InputError, ModelError) as e:

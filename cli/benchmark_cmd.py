@@ -12,7 +12,8 @@ from cli.common import CommandError
 
 COLUMNS = ("mpjpe_body", "pa_mpjpe_body", "mpjpe_hand", "pa_mpjpe_hand", "bone_err", "foot_skate", "foot_height_err")
 HEADERS = ("MPJPE body", "PA-MPJPE body", "MPJPE hand", "PA-MPJPE hand", "Bone Err.", "Foot Skate", "Foot Height Err.")
-CHECKPOINTS = Path(__file__).resolve().parents[1] / "tracker" / "checkpoints"
+CHECKPOINTS = Path(__file__).resolve().parents[1] / "tracker" / "checkpoints"  # the synthetic benchmark's
+SHIPPED = CHECKPOINTS / "real-motion"  # what `rewind track` runs (tracker.pipeline.SHIPPED)
 
 
 def _shown(path: str) -> str:
@@ -39,6 +40,12 @@ def add_parser(sub) -> None:
                    f"{100 * EXEMPLAR_NOISE_M:.0f} cm noise standing in) and + Exemplar-dagger (ground-truth "
                    "exemplars). Rows without a "
                    "checkpoint are listed as missing.", "test"),
+        "priors": ("Table 1a's identity priors in the No Diffusion family (regression models)",
+                   "No Diffusion (the teacher's network trained as plain regression) without a prior, + Height / "
+                   "+ Shape / + Bone lengths (body-nodiffusion-height, -shape, -bones: each trained as "
+                   "body-nodiffusion is, with its prior in place of the exemplars), + Exemplar (enrolled, as in "
+                   "table1) and + Exemplar-dagger: the priors compared where a model per prior is affordable.",
+                   "test"),
         "ablation": ("Table 2: no diffusion, joint body-hand, one step without distillation, REWIND, multi-step",
                      "The paper's Table 2 rows, none of them using a prior: plain regression, one model for all "
                      "56 keypoints, a one-step model trained without a teacher, the distilled student and its "
@@ -73,7 +80,8 @@ def add_parser(sub) -> None:
                      "clip streamed frame by frame from its videos: decoding both frames, preparing them, the "
                      "heatmap network on both views, reading keypoints off the heatmaps, and the student "
                      "cascade, each stage's milliseconds."))
-    speed.add_argument("--checkpoints", default=str(CHECKPOINTS), metavar="DIR")
+    speed.add_argument("--checkpoints", default=str(SHIPPED), metavar="DIR",
+                       help="the folder of the cascades to time (default: the shipped ones `rewind track` runs)")
     speed.add_argument("--frames", type=int, default=300)
     speed.add_argument("--clip", default="samples/clip", metavar="CLIP_DIR", help="stereo clip for the end-to-end run")
     speed.add_argument("--out", default="benchmarks/results/speed.json", metavar="FILE")
@@ -107,30 +115,44 @@ def _mean_pose_row(data: Path):
     return "Mean pose (ignores the images)", Method("mean pose", deterministic=True, mean_pose=training_mean_pose(data))
 
 
-def _table1_rows(directory: Path, data: Path, enrolled: bool = False):
-    """(label, Method or None when its checkpoints are missing); `enrolled`: the + Exemplar
-    row from the split's enrolled exemplars, else from noisy true ones."""
-    from tracker.evaluation import Method
-
-    student = _cascade(directory, "body-student", "hand-student")
-    rows = [_mean_pose_row(data), ("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
-            ("Per-frame regression", _cascade(directory, "perframe-joint", None, deterministic=True)),
-            ("REWIND (one-step student)", student),
-            ("REWIND teacher (10 steps)", _cascade(directory, "body-teacher", "hand-teacher"))]
-    for prior, label in (("height", "+ Height"), ("shape", "+ Shape"), ("bones", "+ Bone lengths")):
-        rows.append((label, _cascade(directory, f"body-student-{prior}", "hand-student", use_prior=True)))
-    exemplar = student is not None and student.body.config.prior == "exemplar"
+def _prior_rows(directory: Path, body: str, hand: str, enrolled: bool, **kw):
+    """The identity-prior rows of one model family: + Height / + Shape / + Bone lengths (the
+    checkpoints `body`-height, -shape, -bones) and + Exemplar / + Exemplar-dagger (`body`
+    itself, when its prior is the exemplars). `enrolled`: the + Exemplar row from the split's
+    enrolled exemplars, else from noisy true ones."""
+    rows = [(label, _cascade(directory, f"{body}-{prior}", hand, use_prior=True, **kw))
+            for prior, label in (("height", "+ Height"), ("shape", "+ Shape"), ("bones", "+ Bone lengths"))]
+    model, _ = _load(directory, body)
+    exemplar = model is not None and model.config.prior == "exemplar"
     if enrolled:
         rows.append(("+ Exemplar (enrolled from photos)",
-                     _cascade(directory, "body-student", "hand-student", use_prior=True, exemplars="enrolled")
-                     if exemplar else None))
+                     _cascade(directory, body, hand, use_prior=True, exemplars="enrolled", **kw) if exemplar else None))
     else:
         rows.append((f"+ Exemplar (ground truth + {100 * EXEMPLAR_NOISE_M:.0f} cm noise)",
-                     _cascade(directory, "body-student", "hand-student", use_prior=True,
-                              exemplar_noise_m=EXEMPLAR_NOISE_M) if exemplar else None))
+                     _cascade(directory, body, hand, use_prior=True, exemplar_noise_m=EXEMPLAR_NOISE_M, **kw)
+                     if exemplar else None))
     rows.append(("+ Exemplar-dagger (ground truth)",
-                 _cascade(directory, "body-student", "hand-student", use_prior=True) if exemplar else None))
+                 _cascade(directory, body, hand, use_prior=True, **kw) if exemplar else None))
     return rows
+
+
+def _table1_rows(directory: Path, data: Path, enrolled: bool = False):
+    """(label, Method or None when its checkpoints are missing)."""
+    from tracker.evaluation import Method
+
+    return [_mean_pose_row(data), ("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
+            ("Per-frame regression", _cascade(directory, "perframe-joint", None, deterministic=True)),
+            ("REWIND (one-step student)", _cascade(directory, "body-student", "hand-student")),
+            ("REWIND teacher (10 steps)", _cascade(directory, "body-teacher", "hand-teacher")),
+            *_prior_rows(directory, "body-student", "hand-student", enrolled)]
+
+
+def _regression_prior_rows(directory: Path, data: Path, enrolled: bool = False):
+    """Table 1a's prior rows in the No Diffusion family, whose models cost a quarter of a
+    diffusion teacher and student: each prior's model trained as body-nodiffusion is."""
+    return [_mean_pose_row(data),
+            ("No Diffusion, no prior", _cascade(directory, "body-nodiffusion", "hand-nodiffusion", deterministic=True)),
+            *_prior_rows(directory, "body-nodiffusion", "hand-nodiffusion", enrolled, deterministic=True)]
 
 
 def _ablation_rows(directory: Path, data: Path):
@@ -171,7 +193,7 @@ def _length_rows(directory: Path):
             for how, piece in ((f"{LENGTH_PIECE}-frame pieces", LENGTH_PIECE), ("1960 frames whole", None))]
 
 
-TITLES = {"table1": "Table 1a", "ablation": "Table 2: ablations", "exemplars": "Exemplar count",
+TITLES = {"table1": "Table 1a", "priors": "Table 1a's priors in the No Diffusion family", "ablation": "Table 2: ablations", "exemplars": "Exemplar count",
           "length": "Length generalisation (196 vs 1960 frames)"}
 
 
@@ -183,6 +205,7 @@ def run_table(args: argparse.Namespace) -> int:
             return _length_rows(directory)
         enrolled = (Path(args.data) / args.split / "enrolled").is_dir()
         table = {"table1": lambda: _table1_rows(directory, Path(args.data), enrolled),
+                 "priors": lambda: _regression_prior_rows(directory, Path(args.data), enrolled),
                  "ablation": lambda: _ablation_rows(directory, Path(args.data)), "exemplars": lambda: _exemplar_rows(directory)}
         return [(label, method, args.split, None) for label, method in table[args.table]()]
 

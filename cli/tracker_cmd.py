@@ -125,11 +125,14 @@ def add_parser(sub) -> None:
                                                       "or ./profiles)")
     track.add_argument("--prior", choices=PRIORS,
                        help="which prior of the profile conditions the tracker: each has its own shipped body "
-                            "model; none tracks without (default: exemplar with a profile)")
+                            "model (exemplar: the models trained on real motion capture; height, shape, bones: "
+                            "models trained on synthetic motion, for comparison); none tracks without (default: "
+                            "exemplar with a profile)")
     track.add_argument("--model", default="student",
-                       help="student or teacher (the shipped cascades: body and hand model of the --prior), perframe "
-                            "or triangulate (the baselines), or a run folder / .pt file of a body model with "
-                            "--hand-model (default: student)")
+                       help="student or teacher (the shipped cascades: body and hand model of the --prior; the "
+                            "student tracking images is the pair fine-tuned on the image front-end's detections), "
+                            "perframe or triangulate (the baselines), or a run folder / .pt file of a body model "
+                            "with --hand-model (default: student)")
     track.add_argument("--hand-model", metavar="MODEL.pt",
                        help="the hand model to cascade after a body model given as a path (the shipped ones "
                             "come in pairs); a body model needs one, or --no-hands")
@@ -219,20 +222,23 @@ def _model_file(path: str, flag: str = "--model") -> Path:
 
 def _shipped_hint(name: str) -> str:
     """How to ask for a shipped checkpoint named without its path, e.g. `body-student`."""
-    from tracker.pipeline import SHIPPED
+    from tracker.pipeline import SHIPPED, SYNTHETIC
 
     stem = Path(name).name.removesuffix(".pt")
-    if not (SHIPPED / f"{stem}.pt").is_file():
+    directory = next((d for d in (SHIPPED, SYNTHETIC) if (d / f"{stem}.pt").is_file()), None)
+    if directory is None:
         return ""
     part, _, rest = stem.partition("-")
-    size, _, prior = rest.partition("-")
-    if part == "body" and size in ("student", "teacher") and prior in ("", "height", "shape", "bones"):
-        return f"; {stem} is the body model of a shipped cascade: --model {size}" + (prior and f" --prior {prior}")
-    if stem == "perframe-joint":
+    size, _, variant = rest.partition("-")
+    cascades = ("", "images") if directory == SHIPPED else ("height", "shape", "bones")
+    if part == "body" and size in ("student", "teacher") and variant in cascades:
+        how = {"": "", "images": " --input images"}.get(variant, f" --prior {variant}")
+        return f"; {stem} is the body model of a shipped cascade: --model {size}{how}"
+    if stem == "perframe-joint" and directory == SHIPPED:
         return "; that is the shipped per-frame baseline: --model perframe"
     if part == "hand":
-        return f"; {stem} is a hand model: --hand-model {SHIPPED / stem}.pt after a body --model"
-    return f"; give the shipped checkpoint by its path: {SHIPPED / stem}.pt"
+        return f"; {stem} is a hand model: --hand-model {directory / stem}.pt after a body --model"
+    return f"; give the shipped checkpoint by its path: {directory / stem}.pt"
 
 
 def _load_profile(path: str):
@@ -278,8 +284,9 @@ def _identity(args: argparse.Namespace):
     return prior
 
 
-def _cascade(args: argparse.Namespace, prior):
-    """The models of --model (None for triangulation), checked against the other flags."""
+def _cascade(args: argparse.Namespace, prior, inputs: str):
+    """The models of --model tracking from `inputs` (None for triangulation), checked against
+    the other flags."""
     from tracker.pipeline import MODELS, ModelError, load_cascade, shipped_cascade
 
     try:
@@ -287,7 +294,7 @@ def _cascade(args: argparse.Namespace, prior):
             if args.hand_model:
                 raise CommandError(f"--hand-model: --model {args.model} comes with its own; give the body model as a "
                                    "path to cascade another hand model after it")
-            cascade = shipped_cascade(args.model, args.prior)
+            cascade = shipped_cascade(args.model, args.prior, inputs)
         else:
             hand = args.hand_model and _model_file(args.hand_model, "--hand-model")
             cascade = load_cascade(_model_file(args.model), hand)
@@ -317,7 +324,7 @@ def _hands(cascade, args: argparse.Namespace):
         return replace(cascade, hand=None)
     if cascade.hand is None:
         raise CommandError(f"--model {args.model} is a body model: give its hand model with --hand-model "
-                           "(e.g. tracker/checkpoints/hand-student.pt), or --no-hands to track the body only")
+                           "(e.g. tracker/checkpoints/real-motion/hand-student.pt), or --no-hands to track the body only")
     if cascade.hand.config.part != "hand":
         raise CommandError(f"--hand-model {args.hand_model}: a {cascade.hand.config.part} model, not a hand model")
     return cascade
@@ -328,15 +335,19 @@ def run_track(args: argparse.Namespace) -> int:
 
     from body.keypoint_file import KeypointSequence, save_keypoints
     from body.clip import load_clip
-    from tracker.pipeline import InputError, ModelError, clip_detections, track_clip
+    from tracker.pipeline import InputError, ModelError, clip_detections, clip_inputs, track_clip
 
     clip = load_clip(args.clip)
     prior = _identity(args)
-    cascade = _cascade(args, prior)  # every flag is checked before the images are read
+    try:
+        inputs = clip_inputs(clip, args.input)
+    except InputError as e:
+        raise CommandError(str(e)) from None
+    cascade = _cascade(args, prior, inputs)  # every flag is checked before the images are read
     torch.set_num_threads(2)  # the image network's convolutions use both cores
     start = time.perf_counter()
     try:
-        detections, inputs = clip_detections(clip, args.input)
+        detections, inputs = clip_detections(clip, inputs)
     except InputError as e:
         raise CommandError(str(e)) from None
     detect_seconds = time.perf_counter() - start

@@ -6,16 +6,20 @@
 # validation weights, its learning curve and its resume state to tracker/checkpoints/real-motion/.
 # Needs the benchmark:
 #   rewind synth dataset --out data/real-motion --config benchmarks/configs/real-motion.yaml
-# ONLY=<name> trains just the runs whose name contains it; SHIP_ONLY=1 ships the runs'
-# current state without training (to commit a run part-way).
+# ONLY=<glob> trains just the runs whose name matches it (ONLY=body-nodiffusion: that run;
+# ONLY='*nodiffusion*': every regression run); SHIP_ONLY=1 ships the runs' current state
+# without training (to commit a run part-way). SEED=1 RUNS=runs/real-motion-seed1
+# SHIP=tracker/checkpoints/real-motion-seed1 trains the same runs with another training seed
+# (`rewind benchmark ... --seed-checkpoints` reports each row over both seeds).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DATA=${DATA:-data/real-motion}
 RUNS=${RUNS:-runs/real-motion}
-SHIP=tracker/checkpoints/real-motion
+SHIP=${SHIP:-tracker/checkpoints/real-motion}
+SEED=${SEED:-0}
 ONLY=${ONLY:-}
 SHIP_ONLY=${SHIP_ONLY:-}
-common=(--data "$DATA" --batch-size 16 --window 32 --lr 1e-3 --validate-every 500)
+common=(--data "$DATA" --batch-size 16 --window 32 --lr 1e-3 --validate-every 500 --seed "$SEED")
 
 MAX_SHIPPED_BYTES=$((20 * 1000 * 1000))  # a committed file's limit
 
@@ -39,7 +43,7 @@ run() {  # run NAME STEPS BUDGET_HOURS rewind-subcommand args...: train into RUN
   # (the run's own args come after the common ones, so they override them); THREADS=N run ...
   # trains on N threads (default 2, both cores)
   local name=$1 steps=$2 hours=$3 command=$4; shift 4
-  [[ -z "$ONLY" || "$name" == *"$ONLY"* ]] || return 0
+  [[ -z "$ONLY" || "$name" == $ONLY ]] || return 0
   if [[ -z "$SHIP_ONLY" ]]; then
     mkdir -p "$RUNS/$name"
     if [[ ! -f "$RUNS/$name/model.pt" && -f "$SHIP/$name.resume.pt" ]]; then
@@ -81,6 +85,12 @@ run hand-student-true-upper 4000 0.8 distill --teacher "$SHIP/hand-teacher.pt" -
 THREADS=1 run body-nodiffusion 13000 0.9 train --part body --size teacher --prior exemplar --prior-dropout 0.3 --no-diffusion
 THREADS=1 run perframe-joint 2800 0.5 train --part joint --per-frame
 THREADS=1 run hand-nodiffusion 3000 0.4 train --part hand --size teacher --no-diffusion
+# The identity priors compared in one model family: No Diffusion, trained as body-nodiffusion
+# is (same steps, budget and prior dropout) with the height, shape or bone-length prior in
+# place of the exemplars. A diffusion teacher and student per prior would take 4.25 h each.
+for prior in height shape bones; do
+  run "body-nodiffusion-$prior" 13000 0.9 train --part body --size teacher --prior "$prior" --prior-dropout 0.3 --no-diffusion
+done
 # The hand student fine-tuned on noisy upper bodies (a 3 cm offset per window and keypoint,
 # like the body model's errors in the cascade), from the true-upper hand student: kept only if
 # the cascade's hand MPJPE gains. 1,600 steps planned in 0.35 h from 0.70 s per step. It did
@@ -93,7 +103,7 @@ run hand-student-noisy-upper 1600 0.35 distill --teacher "$SHIP/hand-teacher.pt"
 # their learning rate. (Every 6th clip, 160, left the body student 43 mm off in its upper
 # body on its training clips against 70 mm on validation: too few clips.)
 DETECTED=${DETECTED:-data/real-motion-detected-2}
-if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "detect-split" == *"$ONLY"* ) ]]; then
+if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "detect-split" == $ONLY ) ]]; then
   rewind vision detect-split --model vision/checkpoints/ego.pt --data "$DATA" --split train --every 2 --workers 2 --out "$DETECTED"
   rewind vision detect-split --model vision/checkpoints/ego.pt --data "$DATA" --split val --out "$DETECTED"
 fi
@@ -103,7 +113,7 @@ fi
 # (48.8 -> 39.0 mm on the test split). On one thread, beside other work: 1,500 steps planned
 # in 0.5 h from 1.15 s per step (60 steps measured on one thread); it trained as
 # runs/real-motion/hand-student-predicted-upper and was renamed on shipping.
-if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "hand-student" == *"$ONLY"* ) ]]; then
+if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "hand-student" == $ONLY ) ]]; then
   rewind predict-upper --body "$SHIP/body-student.pt" --data "$DATA" --splits train,val
 fi
 THREADS=1 run hand-student 1500 0.5 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 5e-4 --init "$SHIP/hand-student-true-upper.pt" --upper-from predicted
@@ -114,7 +124,7 @@ run body-student-images 7500 0.75 distill --teacher "$SHIP/body-teacher.pt" --si
 # bodies body-student-images makes from them (`rewind predict-upper` on the detect-split
 # data). On one thread, beside the tests: 1,500 steps planned in 0.5 h from 1.2 s per step
 # (the hand student's fine-tune on one thread, above).
-if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "hand-student-images" == *"$ONLY"* ) ]]; then
+if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "hand-student-images" == $ONLY ) ]]; then
   rewind predict-upper --body "$SHIP/body-student-images.pt" --data "$DETECTED" --splits train,val
 fi
 THREADS=1 run hand-student-images 1500 0.5 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 2.5e-4 --init "$SHIP/hand-student.pt" --data "$DETECTED" --upper-from predicted

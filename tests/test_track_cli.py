@@ -150,3 +150,24 @@ def test_a_body_model_without_its_hand_model_is_scored_on_the_body_alone(workspa
         assert "n/a" in prefix.with_suffix(".md").read_text()
     # a row about the hand model needs it
     assert rows["Sep. Body-Hand (hands without the upper body)"]["missing"] == "no checkpoint"
+
+
+def test_the_priors_table_compares_each_prior_in_the_regression_family(workspace):
+    import shutil
+
+    checkpoints = workspace / "regression"
+    checkpoints.mkdir()
+    for name, prior in (("body-nodiffusion", "exemplar"), ("body-nodiffusion-height", "height")):
+        assert _train(workspace, "--out", str(workspace / name), "--part", "body", "--no-diffusion",
+                      "--prior", prior, "--prior-dropout", "0.3") == 0
+        shutil.copy(workspace / name / "model.pt", checkpoints / f"{name}.pt")
+    prefix = workspace / "priors"
+    argv = ["benchmark", "priors", "--data", str(workspace / "data"), "--checkpoints", str(checkpoints),
+            "--split", "val", "--seeds", "2", "--out", str(prefix)]
+    assert rewind_main(argv) == 0
+    rows = {r["method"].removesuffix(" (body only: no hand model)"): r
+            for r in json.loads(prefix.with_suffix(".json").read_text())["rows"]}
+    unconditioned, dagger = rows["No Diffusion, no prior"], rows["+ Exemplar-dagger (ground truth)"]
+    assert unconditioned["seeds"] == 1 and rows["+ Height"]["seeds"] == 1  # regression draws no noise
+    assert dagger["mpjpe_body"] != unconditioned["mpjpe_body"]  # the exemplars reach the model
+    assert rows["+ Shape"]["missing"] == "no checkpoint"

@@ -11,7 +11,7 @@ from body.keypoint_file import load_keypoints
 from cli.main import main as rewind_main
 
 SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "clip"
-CHECKPOINTS = Path(__file__).resolve().parents[1] / "tracker" / "checkpoints"
+CHECKPOINTS = Path(__file__).resolve().parents[1] / "tracker" / "checkpoints" / "real-motion"
 
 
 def _track(tmp_path, *flags):
@@ -46,6 +46,7 @@ def test_a_prior_with_no_profile_to_condition_on_is_refused(tmp_path, capsys):
 
 @pytest.mark.parametrize("name, hint", [
     ("body-student", "--model student"),
+    ("body-student-images", "--model student --input images"),
     ("body-teacher-height", "--model teacher --prior height"),
     ("perframe-joint", "--model perframe"),
     ("hand-student", "after a body --model"),

@@ -1,8 +1,13 @@
 """Which models track, and tracking a whole clip: what `rewind track`, the HTTP service
 and the benchmarks share.
 
-`student` and `teacher` are the shipped cascades (`tracker/checkpoints/`): the body
-model of the chosen prior (the exemplar model also runs without one) and the hand model.
+`student` and `teacher` are the shipped cascades: a body model of the chosen prior (the
+exemplar model also runs without one) and a hand model. Without a prior or with the
+exemplars they are the models trained on real motion capture
+(`tracker/checkpoints/real-motion/`, scripts/train_real_motion.sh), and the student
+tracking from images is the pair fine-tuned on the image front-end's detections; the
+height, shape and bone-length priors have models trained on the synthetic world's motion
+only (`tracker/checkpoints/`, scripts/train_checkpoints.sh), there for comparison.
 `perframe` is the per-frame regression baseline, `triangulate` the stereo triangulation
 baseline (no network).
 """
@@ -23,7 +28,8 @@ from tracker.config import PRIORS
 from tracker.inference import Tracker
 from tracker.networks import Denoiser
 
-SHIPPED = Path(__file__).resolve().parent / "checkpoints"
+SYNTHETIC = Path(__file__).resolve().parent / "checkpoints"
+SHIPPED = SYNTHETIC / "real-motion"
 MODELS = ("student", "teacher", "perframe", "triangulate")
 INPUTS = ("images", "keypoints")
 
@@ -60,27 +66,40 @@ def load_cascade(body_path: Path, hand_path: Path | None) -> Cascade:
                    hand_info.get("sample_steps", 10))
 
 
-def shipped_cascade(model: str = "student", prior: str | None = None, directory: Path = SHIPPED) -> Cascade | None:
-    """The shipped models of `model` for `prior` (None for `triangulate`)."""
+def shipped_checkpoints(model: str = "student", prior: str | None = None,
+                        inputs: str = "keypoints") -> tuple[Path, Path | None] | None:
+    """The body and hand checkpoint files of the shipped cascade `model` for `prior`, tracking
+    from `inputs` (None for `triangulate`)."""
     if model not in MODELS:
         raise ModelError(f"model {model!r}: expected one of {', '.join(MODELS)}")
     if prior is not None and prior not in PRIORS:
         raise ModelError(f"prior {prior!r}: expected one of {', '.join(PRIORS)}")
+    if inputs not in INPUTS:
+        raise ModelError(f"input {inputs!r}: expected one of {', '.join(INPUTS)}")
     if model == "triangulate":
         return None
     if model == "perframe":
         if prior not in (None, "none"):
             raise ModelError("the per-frame baseline takes no identity prior")
-        names = ("perframe-joint", None)
+        directory, names = SHIPPED, ("perframe-joint", None)
+    elif prior in ("height", "shape", "bones"):
+        directory, names = SYNTHETIC, (f"body-{model}-{prior}", f"hand-{model}")
+    elif model == "student" and inputs == "images":
+        directory, names = SHIPPED, ("body-student-images", "hand-student-images")
     else:
-        suffix = f"-{prior}" if prior in ("height", "shape", "bones") else ""
-        names = (f"body-{model}{suffix}", f"hand-{model}")
+        directory, names = SHIPPED, (f"body-{model}", f"hand-{model}")
     paths = [None if n is None else directory / f"{n}.pt" for n in names]
     missing = [p.name for p in paths if p is not None and not p.is_file()]
     if missing:
-        raise ModelError(f"no shipped checkpoint {', '.join(missing)} in {directory} "
-                         "(scripts/train_checkpoints.sh trains them)")
-    return load_cascade(*paths)
+        script = "train_checkpoints.sh" if directory == SYNTHETIC else "train_real_motion.sh"
+        raise ModelError(f"no shipped checkpoint {', '.join(missing)} in {directory} (scripts/{script} trains them)")
+    return paths[0], paths[1]
+
+
+def shipped_cascade(model: str = "student", prior: str | None = None, inputs: str = "keypoints") -> Cascade | None:
+    """The shipped models of `model` for `prior`, tracking from `inputs` (None for `triangulate`)."""
+    paths = shipped_checkpoints(model, prior, inputs)
+    return None if paths is None else load_cascade(*paths)
 
 
 def track_clip(cascade: Cascade | None, rig: StereoRig, keypoints2d: np.ndarray, camera_poses: np.ndarray,
@@ -101,16 +120,23 @@ def track_clip(cascade: Cascade | None, rig: StereoRig, keypoints2d: np.ndarray,
         return tracker.run_offline(torch.as_tensor(keypoints2d), torch.as_tensor(camera_poses)).double().numpy()
 
 
+def clip_inputs(clip, inputs: str | None = None) -> str:
+    """What a clip (`body.clip.Clip`) is tracked from: `inputs`, or when None its images if it
+    has them, else its keypoints2d.json."""
+    if inputs is None:
+        inputs = "images" if clip.images is not None else "keypoints"
+    if inputs not in INPUTS:
+        raise InputError(f"input {inputs!r}: expected one of {', '.join(INPUTS)}")
+    return inputs
+
+
 def clip_detections(clip, inputs: str | None = None) -> tuple[np.ndarray, str]:
     """(T, 2, 56, 3) detections of a clip (`body.clip.Clip`) and where they came from:
     "images" runs the image front-end on its stereo frames, "keypoints" reads its
     keypoints2d.json; None takes the images when the clip has them."""
     from tracker.frontend import EgoFrontEnd, FrontEndError
 
-    if inputs is None:
-        inputs = "images" if clip.images is not None else "keypoints"
-    if inputs not in INPUTS:
-        raise InputError(f"input {inputs!r}: expected one of {', '.join(INPUTS)}")
+    inputs = clip_inputs(clip, inputs)
     if inputs == "keypoints":
         if clip.keypoints2d is None:
             raise InputError(f"{clip.root}: no keypoints2d.json to track from (its images can be tracked with "
