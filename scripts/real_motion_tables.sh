@@ -10,13 +10,21 @@ DATA=${DATA:-data/real-motion}
 CKPT=${CKPT:-tracker/checkpoints/real-motion}
 OUT=benchmarks/results/real-motion
 SEEDS=${SEEDS:-5}
+# the models trained again with a second training seed (SEED=1 scripts/train_real_motion.sh):
+# a row whose models are there too is reported over both seeds, ± half their range
+SEED_CKPT=${SEED_CKPT:-tracker/checkpoints/real-motion-seed1}
+second=()
+[[ -d "$SEED_CKPT" ]] && second=(--seed-checkpoints "$SEED_CKPT")
 for split in test test_novel; do
   python -m benchmarks.enrolled_exemplars --data "$DATA" --split "$split"
   cp "$DATA/$split/enrolled.json" "$OUT/enrolled-$split.json"  # the dataset is not committed; its scores are
-  rewind benchmark table1 --data "$DATA" --checkpoints "$CKPT" --split "$split" --seeds "$SEEDS" --out "$OUT/table1-$split"
+  rewind benchmark table1 --data "$DATA" --checkpoints "$CKPT" "${second[@]}" --split "$split" --seeds "$SEEDS" \
+    --out "$OUT/table1-$split"
+  rewind benchmark priors --data "$DATA" --checkpoints "$CKPT" "${second[@]}" --split "$split" --seeds "$SEEDS" \
+    --out "$OUT/priors-$split"
 done
-rewind benchmark ablation --data "$DATA" --checkpoints "$CKPT" --seeds "$SEEDS" --out "$OUT/ablation"
-rewind benchmark ablation --data "$DATA" --checkpoints "$CKPT" --split test_novel --seeds "$SEEDS" \
+rewind benchmark ablation --data "$DATA" --checkpoints "$CKPT" "${second[@]}" --seeds "$SEEDS" --out "$OUT/ablation"
+rewind benchmark ablation --data "$DATA" --checkpoints "$CKPT" "${second[@]}" --split test_novel --seeds "$SEEDS" \
   --out "$OUT/ablation-test_novel"
 # from images: every test clip rendered again through the ego front-end (cached in data/frontend-cache)
 python -m benchmarks.frontend --data "$DATA" --checkpoints "$CKPT" --seeds "$SEEDS" --out "$OUT/frontend"
