@@ -1,4 +1,5 @@
-"""Streaming latency of student cascades by width, beside the shipped student, in one run.
+"""Streaming latency of student cascades by width, beside the earlier shipped student (the
+synthetic-motion cascade of `tracker/checkpoints/`, width 32), in one run.
 
 The student's size is bounded by speed: its streaming median (body and hand models, one
 network step each, one torch thread, as `rewind track` streams) must stay within
@@ -24,7 +25,7 @@ from tracker.checkpoint import load_checkpoint
 from tracker.config import DenoiserConfig
 from tracker.inference import Tracker
 from tracker.networks import Denoiser
-from tracker.pipeline import SHIPPED
+from tracker.pipeline import SYNTHETIC
 
 MAX_MS = 8.0
 MAX_RATIO = 2.5
@@ -49,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     detections, poses = synthetic_stream(args.frames)
-    shipped = (load_checkpoint(SHIPPED / "body-student.pt")[0], load_checkpoint(SHIPPED / "hand-student.pt")[0])
+    shipped = (load_checkpoint(SYNTHETIC / "body-student.pt")[0], load_checkpoint(SYNTHETIC / "hand-student.pt")[0])
     dims = [int(d) for d in args.dims.split(",")]
     rounds = []
     for _ in range(2):
