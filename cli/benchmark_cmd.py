@@ -13,7 +13,6 @@ from cli.common import CommandError
 COLUMNS = ("mpjpe_body", "pa_mpjpe_body", "mpjpe_hand", "pa_mpjpe_hand", "bone_err", "foot_skate", "foot_height_err")
 HEADERS = ("MPJPE body", "PA-MPJPE body", "MPJPE hand", "PA-MPJPE hand", "Bone Err.", "Foot Skate", "Foot Height Err.")
 CHECKPOINTS = Path(__file__).resolve().parents[1] / "tracker" / "checkpoints"  # the synthetic benchmark's
-SHIPPED = CHECKPOINTS / "real-motion"  # what `rewind track` runs (tracker.pipeline.SHIPPED)
 
 
 def _shown(path: str) -> str:
@@ -80,8 +79,9 @@ def add_parser(sub) -> None:
                      "clip streamed frame by frame from its videos: decoding both frames, preparing them, the "
                      "heatmap network on both views, reading keypoints off the heatmaps, and the student "
                      "cascade, each stage's milliseconds."))
-    speed.add_argument("--checkpoints", default=str(SHIPPED), metavar="DIR",
-                       help="the folder of the cascades to time (default: the shipped ones `rewind track` runs)")
+    speed.add_argument("--checkpoints", metavar="DIR",
+                       help="the folder of the cascades to time (default: the shipped ones `rewind track` runs, "
+                            "tracker/checkpoints/real-motion)")
     speed.add_argument("--frames", type=int, default=300)
     speed.add_argument("--clip", default="samples/clip", metavar="CLIP_DIR", help="stereo clip for the end-to-end run")
     speed.add_argument("--out", default="benchmarks/results/speed.json", metavar="FILE")
@@ -193,7 +193,8 @@ def _length_rows(directory: Path):
             for how, piece in ((f"{LENGTH_PIECE}-frame pieces", LENGTH_PIECE), ("1960 frames whole", None))]
 
 
-TITLES = {"table1": "Table 1a", "priors": "Table 1a's priors in the No Diffusion family", "ablation": "Table 2: ablations", "exemplars": "Exemplar count",
+TITLES = {"table1": "Table 1a", "priors": "Table 1a's priors in the No Diffusion family",
+          "ablation": "Table 2: ablations", "exemplars": "Exemplar count",
           "length": "Length generalisation (196 vs 1960 frames)"}
 
 
@@ -294,8 +295,9 @@ def run_speed(args: argparse.Namespace) -> int:
 
     from synth.rig import default_rig
     from tracker.inference import Tracker
+    from tracker.pipeline import SHIPPED
 
-    directory = Path(args.checkpoints)
+    directory = Path(args.checkpoints) if args.checkpoints else SHIPPED
     torch.set_num_threads(1)  # as `rewind track` streams
     rig = default_rig()
     detections, poses = synthetic_stream(args.frames)
@@ -320,7 +322,7 @@ def run_speed(args: argparse.Namespace) -> int:
         results["teacher_over_student_latency"] = round(
             results["teacher"]["streaming_ms_per_frame_median"] / results["student"]["streaming_ms_per_frame_median"], 2)
     results["end_to_end"] = _end_to_end(args.clip, directory) if Path(args.clip).is_dir() else {"missing": args.clip}
-    report = {"command": f"rewind benchmark speed --checkpoints {_shown(args.checkpoints)} --frames {args.frames} "
+    report = {"command": f"rewind benchmark speed --checkpoints {_shown(str(directory))} --frames {args.frames} "
                          f"--clip {args.clip}",
               "batch": 1, "torch_threads_cascade": 1,
               "machine": platform.platform(), "processor": platform.processor() or platform.machine(), **results}

@@ -324,7 +324,8 @@ def _hands(cascade, args: argparse.Namespace):
         return replace(cascade, hand=None)
     if cascade.hand is None:
         raise CommandError(f"--model {args.model} is a body model: give its hand model with --hand-model "
-                           "(e.g. tracker/checkpoints/real-motion/hand-student.pt), or --no-hands to track the body only")
+                           "(e.g. tracker/checkpoints/real-motion/hand-student.pt), or --no-hands to track the "
+                           "body only")
     if cascade.hand.config.part != "hand":
         raise CommandError(f"--hand-model {args.hand_model}: a {cascade.hand.config.part} model, not a hand model")
     return cascade

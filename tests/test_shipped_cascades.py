@@ -11,8 +11,10 @@ def test_the_student_tracking_images_is_the_pair_fine_tuned_on_the_front_ends_de
 
 
 def test_tracking_given_keypoints_takes_the_student_trained_on_real_motion():
-    assert shipped_checkpoints("student", None, "keypoints") == (SHIPPED / "body-student.pt", SHIPPED / "hand-student.pt")
-    assert shipped_checkpoints("teacher", "none", "images") == (SHIPPED / "body-teacher.pt", SHIPPED / "hand-teacher.pt")
+    assert shipped_checkpoints("student", None, "keypoints") == (
+        SHIPPED / "body-student.pt", SHIPPED / "hand-student.pt")
+    assert shipped_checkpoints("teacher", "none", "images") == (
+        SHIPPED / "body-teacher.pt", SHIPPED / "hand-teacher.pt")
 
 
 @pytest.mark.parametrize("prior", ["height", "shape", "bones"])
