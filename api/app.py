@@ -43,7 +43,7 @@ from api.watch import ProfileWatch
 from api.workspace import Workspace
 from enroll.store import ProfileNotFound, ProfileStore, StoreError, valid_id
 from tracker.config import PRIORS
-from tracker.pipeline import INPUTS, MODELS
+from tracker.pipeline import BASELINES, INPUTS, MODELS
 
 log = logging.getLogger(__name__)
 Prior = Literal[PRIORS]
@@ -295,6 +295,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     ):
         if prior not in (None, "none") and identity_id is None:
             raise HTTPException(422, f"prior {prior} conditions on an enrolled identity: give identity_id")
+        if model in BASELINES and identity_id is not None and prior != "none":
+            raise HTTPException(422, f"model {model} takes no identity prior: leave out identity_id")
         uploads = {"rig": rig, "poses": poses, "keypoints2d": keypoints2d, "left": left, "right": right}
         return await _run(lambda: _track_request(uploads, identity_id, who, prior, model, seed, viz, input))
 
@@ -331,7 +333,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         except (InputError, ModelError) as e:
             raise HTTPException(422, str(e).replace(f"{clip.root}/", "").replace(str(clip.root), "the clip")) from None
         seconds = time.perf_counter() - start
-        used = "none" if identity is None or prior == "none" or cascade is None else cascade.prior
+        used = "none" if identity is None or prior == "none" else cascade.prior
         out = {**KeypointSequence(keypoints, clip.timestamps, clip.fps).to_dict(), "model": model, "prior": used,
                "input": inputs, "frames": len(clip), "seconds": round(seconds, 4),
                "ms_per_frame": round(1000 * seconds / len(clip), 4)}

@@ -64,7 +64,7 @@ def _open(hello: dict, key, settings, store):
 
     from body.cameras import StereoRig
     from enroll.store import ProfileNotFound, StoreError
-    from tracker.pipeline import ModelError, shipped_cascade
+    from tracker.pipeline import BASELINES, ModelError, shipped_cascade
 
     try:
         rig = StereoRig.from_dict(hello.get("rig"), prefix="rig: ")
@@ -88,8 +88,8 @@ def _open(hello: dict, key, settings, store):
     model, prior = hello.get("model", "student"), hello.get("prior")
     if not isinstance(model, str) or not (prior is None or isinstance(prior, str)):
         raise _Bad("model and prior: expected names")
-    if model == "triangulate":
-        raise _Bad("model triangulate: streams need a network model (student, teacher or perframe)")
+    if model in BASELINES:
+        raise _Bad(f"model {model}: streams need a network model (student, teacher or perframe)")
     if prior not in (None, "none") and identity is None:
         raise _Bad(f"prior {prior} conditions on an enrolled identity: give identity_id")
     try:

@@ -1,9 +1,9 @@
 """What the README's main command prints, and how it moves with the model, the prior
 and the seed: `enroll` of samples/photos, then `rewind track samples/clip` with the
-student and the teacher, with that profile (its exemplars, or for the student also its
-height) and without, and the student with the clip's own identity (its true exemplars),
-over 5 diffusion seeds, each scored as `rewind evaluate` scores it against
-samples/clip/gt.json.
+mean-pose baseline (it ignores the cameras), and the student and the teacher with that
+profile (its exemplars, or for the student also its height) and without, and the student
+with the clip's own identity (its true exemplars), over 5 diffusion seeds, each scored as
+`rewind evaluate` scores it against samples/clip/gt.json.
 
     python -m benchmarks.sample_clip [--seeds 5]
 """
@@ -45,24 +45,24 @@ def main(argv: list[str] | None = None) -> int:
         _run(enroll_main, ["--photos", str(PHOTOS), "--height", str(HEIGHT_M), "--store", str(store)])
         profile = ["--store", str(store), "--profile-id", ProfileStore(store).list()[0].id]
         truth = ["--profile", str(CLIP / "gt.json")]  # the clip's own identity: its true exemplars
-        for model, prior, who in (("student", "exemplar", profile), ("student", "none", []),
+        for model, prior, who in (("mean-pose", "none", []), ("student", "exemplar", profile), ("student", "none", []),
                                   ("student", "true exemplars", truth),
                                   ("student", "height", [*profile, "--prior", "height"]),
                                   ("teacher", "exemplar", profile), ("teacher", "none", [])):
             runs = []
-            for seed in range(args.seeds):
+            for seed in range(1 if model == "mean-pose" else args.seeds):  # no sampling noise
                 out = Path(tmp) / "result.json"
                 _run(rewind_main, ["track", str(CLIP), "--out", str(out), "--model", model, "--seed", str(seed),
                                    *who])
                 metrics, _ = checked_metrics(torch.as_tensor(load_keypoints(out).keypoints), gt)
                 runs.append(metrics)
-            row = {"model": model, "prior": prior, "seeds": args.seeds}
+            row = {"model": model, "prior": prior, "seeds": len(runs)}
             for key in runs[0]:
                 values = [r[key] for r in runs]
                 row[key] = round(statistics.mean(values), 2)
                 row[f"{key}_sd"] = round(statistics.stdev(values), 2) if len(values) > 1 else 0.0
             rows.append(row)
-            print(f"{model:8s} {prior:9s} " + "  ".join(f"{k} {row[k]:6.1f} ± {row[k + '_sd']:.1f}"
+            print(f"{model:9s} {prior:9s} " + "  ".join(f"{k} {row[k]:6.1f} ± {row[k + '_sd']:.1f}"
                                                       for k in runs[0]))
     write_report(args.out, {"command": f"python -m benchmarks.sample_clip --seeds {args.seeds}",
                             "clip": str(CLIP.relative_to(ROOT)), "frames": len(gt), "units": "mm", "rows": rows})

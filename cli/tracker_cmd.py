@@ -1,4 +1,4 @@
-"""`rewind train`, `rewind distill`, `rewind predict-upper` and `rewind track`."""
+"""`rewind train`, `rewind distill`, `rewind predict-upper`, `rewind mean-pose` and `rewind track`."""
 
 from __future__ import annotations
 
@@ -102,6 +102,23 @@ def add_parser(sub) -> None:
     predict.add_argument("--json", action="store_true", help="print a JSON summary")
     predict.set_defaults(run=run_predict_upper)
 
+    mean = sub.add_parser(
+        "mean-pose",
+        help="write the baseline that ignores the cameras: a training split's mean pose",
+        description=(
+            "Average the pose of every frame of a dataset's training split in the device's local frame and "
+            "write it with its provenance. `rewind track --model mean-pose` places the shipped one (from the "
+            "real-motion benchmark, tracker/checkpoints/real-motion/mean-pose.json) at every frame's device "
+            "pose: the figure a tracker must beat to show it uses what the cameras see."
+        ),
+        epilog=("Example: rewind mean-pose --data data/real-motion "
+                "--out tracker/checkpoints/real-motion/mean-pose.json"),
+    )
+    mean.add_argument("--data", required=True, metavar="DIR", help="a dataset from `rewind synth dataset`")
+    mean.add_argument("--out", required=True, metavar="MEAN_POSE.json")
+    mean.add_argument("--json", action="store_true", help="print a JSON summary")
+    mean.set_defaults(run=run_mean_pose)
+
     track = sub.add_parser(
         "track",
         help="track a clip: 56 world keypoints per frame",
@@ -110,7 +127,8 @@ def add_parser(sub) -> None:
             "file. The 2D keypoints come from the clip's stereo images through the image front-end "
             "(the egocentric heatmap network), or from its keypoints2d.json. The REWIND models run causally (the same "
             "numbers as streaming the clip frame by frame); --model triangulate is the per-frame stereo "
-            "triangulation baseline."
+            "triangulation baseline, --model mean-pose the baseline that ignores the cameras (the mean pose "
+            "of the real-motion training split at every frame's device pose): what any model must beat."
         ),
         epilog="Example: rewind track demo/clip --out demo/result.json --profile demo/clip/gt.json --prior exemplar",
     )
@@ -131,8 +149,8 @@ def add_parser(sub) -> None:
     track.add_argument("--model", default="student",
                        help="student or teacher (the shipped cascades: body and hand model of the --prior; the "
                             "student tracking images is the pair fine-tuned on the image front-end's detections), "
-                            "perframe or triangulate (the baselines), or a run folder / .pt file of a body model "
-                            "with --hand-model (default: student)")
+                            "perframe, triangulate or mean-pose (the baselines), or a run folder / .pt file of a body "
+                            "model with --hand-model (default: student)")
     track.add_argument("--hand-model", metavar="MODEL.pt",
                        help="the hand model to cascade after a body model given as a path (the shipped ones "
                             "come in pairs); a body model needs one, or --no-hands")
@@ -206,6 +224,30 @@ def run_predict_upper(args: argparse.Namespace) -> int:
             print(f"{split}: upper bodies of {body} stored; their MPJPE {records[split]['upper_body_mpjpe_mm']} mm")
     if args.json:
         print_json({"data": args.data, "splits": records})
+    return 0
+
+
+def run_mean_pose(args: argparse.Namespace) -> int:
+    from body.provenance import code_version
+    from synth.dataset import split_summaries
+    from tracker.checkpoint import command_line
+    from tracker.evaluation import training_mean_pose
+    from tracker.mean_pose_file import save_mean_pose
+
+    data = Path(args.data)
+    if not (data / "rig.json").is_file():
+        raise CommandError(f"--data {args.data}: not a dataset (no rig.json; make one with `rewind synth dataset`)")
+    try:
+        pose = training_mean_pose(data)
+    except (FileNotFoundError, ValueError) as e:
+        raise CommandError(str(e)) from None
+    save_mean_pose(args.out, pose, command=command_line(), data=args.data, data_summary=split_summaries(data),
+                   code_version=code_version())
+    height = float(pose[:, 2].max() - pose[:, 2].min())  # local frames are Z up
+    if args.json:
+        print_json({"out": args.out, "data": args.data, "height_m": round(height, 4)})
+    else:
+        print(f"wrote {args.out}: the mean pose of {args.data}'s training split ({height:.2f} m from top to bottom)")
     return 0
 
 
@@ -285,16 +327,16 @@ def _identity(args: argparse.Namespace):
 
 
 def _cascade(args: argparse.Namespace, prior, inputs: str):
-    """The models of --model tracking from `inputs` (None for triangulation), checked against
-    the other flags."""
-    from tracker.pipeline import MODELS, ModelError, load_cascade, shipped_cascade
+    """The models of --model tracking from `inputs` (or the baseline it names), checked
+    against the other flags."""
+    from tracker.pipeline import BASELINES, MODELS, Baseline, ModelError, load_cascade, shipped_cascade
 
     try:
         if args.model in MODELS:
             if args.hand_model:
                 raise CommandError(f"--hand-model: --model {args.model} comes with its own; give the body model as a "
                                    "path to cascade another hand model after it")
-            cascade = shipped_cascade(args.model, args.prior, inputs)
+            cascade = shipped_cascade(args.model, None if args.model in BASELINES else args.prior, inputs)
         else:
             hand = args.hand_model and _model_file(args.hand_model, "--hand-model")
             cascade = load_cascade(_model_file(args.model), hand)
@@ -302,8 +344,9 @@ def _cascade(args: argparse.Namespace, prior, inputs: str):
                 raise CommandError(f"--prior {args.prior}: the model was trained with the {cascade.prior} prior")
     except ModelError as e:
         raise CommandError(str(e)) from None
-    if cascade is None and prior is not None and args.prior != "none":
-        raise CommandError("--model triangulate takes no identity prior (leave out --profile / --profile-id)")
+    if isinstance(cascade, Baseline) and prior is not None and args.prior != "none":
+        raise CommandError(f"--model {args.model} takes no identity prior (leave out --profile / --profile-id "
+                           "and --prior)")
     return _hands(cascade, args)
 
 
@@ -312,11 +355,13 @@ def _hands(cascade, args: argparse.Namespace):
     keypoint on its wrist, so that needs --no-hands, which drops a hand model."""
     from dataclasses import replace
 
-    if cascade is None or cascade.body.config.part != "body":
+    from tracker.pipeline import Baseline
+
+    if isinstance(cascade, Baseline) or cascade.body.config.part != "body":
         if args.no_hands or args.hand_model:
             flag = "--no-hands" if args.no_hands else "--hand-model"
-            raise CommandError(f"{flag}: --model {args.model} tracks the whole body in one model; it takes no hand "
-                               "model")
+            how = "has no network" if isinstance(cascade, Baseline) else "tracks the whole body in one model"
+            raise CommandError(f"{flag}: --model {args.model} {how}; it takes no hand model")
         return cascade
     if args.no_hands:
         if args.hand_model:

@@ -335,6 +335,13 @@ def build_dataset(out: str | Path, config: BenchmarkConfig, splits: list[str] | 
     return out
 
 
+def split_summaries(root: str | Path) -> dict | None:
+    """The counts per split that dataset.json records (clips, frames, sources), or None
+    for a dataset without one: what a model trained or averaged on it records."""
+    path = Path(root) / "dataset.json"
+    return json.loads(path.read_text()).get("splits") if path.is_file() else None
+
+
 def split_shards(root: Path, split: str) -> list[Path]:
     """The finished shards of a split on disk, in the clips' order."""
     return sorted(p for p in (Path(root) / split).glob("shard-[0-9]*") if not p.name.endswith(".partial"))

@@ -92,6 +92,16 @@ def test_a_prior_without_a_profile_is_refused(server, clip):
     assert r.json()["detail"] == "prior exemplar conditions on an enrolled identity: give identity_id"
 
 
+def test_the_mean_pose_baseline_tracks_and_refuses_an_identity(server, clip):
+    url, _ = server
+    r = httpx.post(f"{url}/track", files=_clip_files(clip), data={"model": "mean-pose"}, timeout=60)
+    assert r.status_code == 200, r.text
+    assert r.json()["model"] == "mean-pose" and np.array(r.json()["keypoints"]).shape == (30, 56, 3)
+    r = httpx.post(f"{url}/track", files=_clip_files(clip), data={"model": "mean-pose", "identity_id": "x"})
+    assert r.status_code == 422
+    assert r.json()["detail"] == "model mean-pose takes no identity prior: leave out identity_id"
+
+
 def test_the_stream_answers_every_frame_as_the_offline_track_does(server, clip):
     from websockets.sync.client import connect
 

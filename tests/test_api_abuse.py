@@ -338,6 +338,8 @@ def test_idle_unauthenticated_sockets_never_take_a_queue_place(server, clip):
     ("a message with NaN", lambda c: '{"rig": NaN, "api_key": "alice-key-123"}', "must be finite"),
     ("a prior without a profile", lambda c: _hello(c, prior="exemplar", api_key="alice-key-123"),
      "conditions on an enrolled identity"),
+    ("a baseline without a network", lambda c: _hello(c, model="mean-pose", api_key="alice-key-123"),
+     "model mean-pose: streams need a network model"),
 ])
 def test_bad_stream_openings_close_with_a_clear_error(server, clip, case, send, message):
     url, _ = server

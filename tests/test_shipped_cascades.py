@@ -1,8 +1,14 @@
 """Which shipped checkpoints `rewind track`, the HTTP service and the streams run."""
 
+from pathlib import Path
+
+import numpy as np
 import pytest
 
-from tracker.pipeline import SHIPPED, SYNTHETIC, ModelError, shipped_checkpoints
+from body.clip import load_clip
+from tracker.pipeline import SHIPPED, SYNTHETIC, ModelError, clip_detections, shipped_checkpoints
+
+SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "clip"
 
 
 def test_the_student_tracking_images_is_the_pair_fine_tuned_on_the_front_ends_detections():
@@ -32,3 +38,28 @@ def test_the_per_frame_baseline_takes_no_hand_model_and_no_prior():
 def test_an_unknown_input_is_refused():
     with pytest.raises(ModelError, match="input 'video'"):
         shipped_checkpoints("student", None, "video")
+
+
+def test_the_mean_pose_baseline_is_the_shipped_training_mean_and_takes_no_prior():
+    from tracker.mean_pose_file import load_mean_pose
+    from tracker.pipeline import MEAN_POSE, Baseline, shipped_cascade
+
+    assert shipped_checkpoints("mean-pose", None) is None  # no network
+    baseline = shipped_cascade("mean-pose")
+    assert isinstance(baseline, Baseline) and np.array_equal(baseline.local_pose, load_mean_pose(MEAN_POSE))
+    with pytest.raises(ModelError, match="the mean-pose baseline takes no identity prior"):
+        shipped_cascade("mean-pose", "exemplar")
+
+
+def test_the_mean_pose_baseline_ignores_what_the_cameras_see():
+    from tracker.pipeline import shipped_cascade, track_clip
+
+    clip = load_clip(SAMPLE)
+    detections = clip_detections(clip, "keypoints")[0]
+    baseline = shipped_cascade("mean-pose")
+    tracked = track_clip(baseline, clip.rig, detections, clip.camera_poses)
+    blind = track_clip(baseline, clip.rig, np.zeros_like(detections), clip.camera_poses)
+    assert tracked.shape == (len(clip), 56, 3) and np.array_equal(tracked, blind)
+    # one pose in every frame, carried with the device: its head-to-ankle span never changes
+    span = np.linalg.norm(tracked[:, 0] - tracked[:, 13], axis=-1)
+    assert np.ptp(span) < 1e-9 and 1.0 < span[0] < 2.0

@@ -37,6 +37,24 @@ def test_triangulation_tracks_a_clip_into_a_keypoint_file(workspace):
     assert result.keypoints.shape == (30, 56, 3) and np.isfinite(result.keypoints).all()
 
 
+def test_mean_pose_writes_the_training_splits_mean_pose_with_its_provenance(workspace, capsys):
+    from tracker.mean_pose_file import load_mean_pose
+
+    out = workspace / "mean-pose.json"
+    capsys.readouterr()
+    assert rewind_main(["mean-pose", "--data", str(workspace / "data"), "--out", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["height_m"] > 1.0
+    pose = load_mean_pose(out)
+    assert pose[0, 2] > pose[12, 2] + 1.0  # local frames are Z up: the head over the ankles
+    payload = json.loads(out.read_text())
+    assert payload["data_summary"]["train"]["clips"] == 2 and {"command", "code_version"} <= set(payload)
+
+
+def test_mean_pose_of_a_folder_that_is_no_dataset_is_refused(tmp_path, capsys):
+    assert rewind_main(["mean-pose", "--data", str(tmp_path), "--out", str(tmp_path / "m.json")]) == 2
+    assert "not a dataset (no rig.json" in capsys.readouterr().err and not (tmp_path / "m.json").exists()
+
+
 def test_a_trained_body_and_hand_cascade_tracks_with_a_profile(workspace, capsys):
     body, hand = workspace / "body", workspace / "hand"
     assert _train(workspace, "--out", str(body), "--part", "body", "--prior", "exemplar", "--prior-dropout", "0.5") == 0

@@ -60,3 +60,14 @@ def test_a_shipped_checkpoint_named_as_a_model_gets_the_name_to_use(tmp_path, ca
 def test_a_hand_model_beside_a_shipped_cascade_is_refused(tmp_path, capsys):
     assert _track(tmp_path, "--model", "student", "--hand-model", str(CHECKPOINTS / "hand-teacher.pt")) == 2
     assert "--hand-model: --model student comes with its own" in capsys.readouterr().err
+
+
+def test_the_mean_pose_baseline_tracks_and_refuses_a_profile_and_hand_flags(tmp_path, capsys):
+    assert _track(tmp_path, "--model", "mean-pose") == 0
+    assert load_keypoints(tmp_path / "result.json").keypoints.shape[1:] == (56, 3)
+    (tmp_path / "result.json").unlink()
+    assert _track(tmp_path, "--model", "mean-pose", "--profile", str(SAMPLE / "gt.json")) == 2
+    assert "--model mean-pose takes no identity prior" in capsys.readouterr().err
+    assert _track(tmp_path, "--model", "mean-pose", "--no-hands") == 2
+    assert "--no-hands: --model mean-pose has no network" in capsys.readouterr().err
+    assert not (tmp_path / "result.json").exists()

@@ -8,8 +8,9 @@ exemplars they are the models trained on real motion capture
 tracking from images is the pair fine-tuned on the image front-end's detections; the
 height, shape and bone-length priors have models trained on the synthetic world's motion
 only (`tracker/checkpoints/`, scripts/train_checkpoints.sh), there for comparison.
-`perframe` is the per-frame regression baseline, `triangulate` the stereo triangulation
-baseline (no network).
+`perframe` is the per-frame regression baseline; `triangulate` (stereo triangulation) and
+`mean-pose` (the real-motion training split's mean pose at every frame's device pose: it
+ignores what the cameras see) are the baselines without a network.
 """
 
 from __future__ import annotations
@@ -30,7 +31,9 @@ from tracker.networks import Denoiser
 
 SYNTHETIC = Path(__file__).resolve().parent / "checkpoints"
 SHIPPED = SYNTHETIC / "real-motion"
-MODELS = ("student", "teacher", "perframe", "triangulate")
+MEAN_POSE = SHIPPED / "mean-pose.json"
+BASELINES = ("triangulate", "mean-pose")  # no network
+MODELS = ("student", "teacher", "perframe", *BASELINES)
 INPUTS = ("images", "keypoints")
 
 
@@ -57,6 +60,24 @@ class Cascade:
         return Tracker(self.body, self.hand, rig, self.body_steps, self.hand_steps, seed)
 
 
+@dataclass(frozen=True)
+class Baseline:
+    """A tracker without a network: `triangulate`, or `mean-pose` with its `local_pose`
+    (56, 3) placed at every frame's device pose."""
+
+    name: str
+    local_pose: np.ndarray | None = None
+    prior = "none"  # no identity prior conditions it
+
+    def track(self, rig: StereoRig, keypoints2d: np.ndarray, camera_poses: np.ndarray) -> np.ndarray:
+        """(T, 2, 56, 3) detections, (T, 2, 4, 4) camera poses -> (T, 56, 3) world keypoints."""
+        from tracker.baselines import mean_pose, triangulate
+
+        if self.local_pose is None:
+            return triangulate(keypoints2d, camera_poses, rig)
+        return mean_pose(camera_poses, rig, self.local_pose)
+
+
 @lru_cache(maxsize=16)
 def load_cascade(body_path: Path, hand_path: Path | None) -> Cascade:
     """The models of two checkpoint files (loaded once per process)."""
@@ -69,14 +90,14 @@ def load_cascade(body_path: Path, hand_path: Path | None) -> Cascade:
 def shipped_checkpoints(model: str = "student", prior: str | None = None,
                         inputs: str = "keypoints") -> tuple[Path, Path | None] | None:
     """The body and hand checkpoint files of the shipped cascade `model` for `prior`, tracking
-    from `inputs` (None for `triangulate`)."""
+    from `inputs` (None for the baselines without a network)."""
     if model not in MODELS:
         raise ModelError(f"model {model!r}: expected one of {', '.join(MODELS)}")
     if prior is not None and prior not in PRIORS:
         raise ModelError(f"prior {prior!r}: expected one of {', '.join(PRIORS)}")
     if inputs not in INPUTS:
         raise ModelError(f"input {inputs!r}: expected one of {', '.join(INPUTS)}")
-    if model == "triangulate":
+    if model in BASELINES:
         return None
     if model == "perframe":
         if prior not in (None, "none"):
@@ -96,22 +117,38 @@ def shipped_checkpoints(model: str = "student", prior: str | None = None,
     return paths[0], paths[1]
 
 
-def shipped_cascade(model: str = "student", prior: str | None = None, inputs: str = "keypoints") -> Cascade | None:
-    """The shipped models of `model` for `prior`, tracking from `inputs` (None for `triangulate`)."""
+def shipped_cascade(model: str = "student", prior: str | None = None,
+                    inputs: str = "keypoints") -> Cascade | Baseline:
+    """The shipped models of `model` for `prior`, tracking from `inputs`, or the baseline
+    `model` names."""
     paths = shipped_checkpoints(model, prior, inputs)
-    return None if paths is None else load_cascade(*paths)
+    if paths is not None:
+        return load_cascade(*paths)
+    if prior not in (None, "none"):
+        raise ModelError(f"the {model} baseline takes no identity prior")
+    if model == "triangulate":
+        return Baseline(model)
+    return Baseline(model, _shipped_mean_pose())
 
 
-def track_clip(cascade: Cascade | None, rig: StereoRig, keypoints2d: np.ndarray, camera_poses: np.ndarray,
+@lru_cache(maxsize=1)
+def _shipped_mean_pose() -> np.ndarray:
+    from tracker.mean_pose_file import load_mean_pose
+
+    if not MEAN_POSE.is_file():
+        raise ModelError(f"no shipped mean pose {MEAN_POSE} (scripts/train_real_motion.sh writes it)")
+    return load_mean_pose(MEAN_POSE)
+
+
+def track_clip(cascade: Cascade | Baseline, rig: StereoRig, keypoints2d: np.ndarray, camera_poses: np.ndarray,
                prior: IdentityPrior | None = None, use_prior: bool = True, seed: int = 0) -> np.ndarray:
-    """(T, 2, 56, 3) detections, (T, 2, 4, 4) camera poses -> (T, 56, 3) world keypoints;
-    `cascade` None triangulates. The whole clip goes through each sampling step at once:
-    still causal, and the same numbers as streaming it frame by frame (`Tracker.step`),
-    many times faster."""
-    from tracker.baselines import triangulate
-
-    if cascade is None:
-        return triangulate(keypoints2d, camera_poses, rig)
+    """(T, 2, 56, 3) detections, (T, 2, 4, 4) camera poses -> (T, 56, 3) world keypoints.
+    The whole clip goes through each sampling step at once: still causal, and the same
+    numbers as streaming it frame by frame (`Tracker.step`), many times faster."""
+    if isinstance(cascade, Baseline):
+        if use_prior and prior is not None:
+            raise ModelError(f"the {cascade.name} baseline takes no identity prior")
+        return cascade.track(rig, keypoints2d, camera_poses)
     if use_prior and prior is not None and cascade.prior == "none":
         raise ModelError("this model takes no identity prior")
     tracker = cascade.tracker(rig, seed)

@@ -21,7 +21,7 @@ import torch
 
 from body.cameras import StereoRig, load_rig
 from body.provenance import code_version
-from synth.dataset import WindowDataset
+from synth.dataset import WindowDataset, split_summaries
 from tracker import losses
 from tracker.checkpoint import command_line, load_checkpoint, save_checkpoint
 from tracker.config import DenoiserConfig, DiffusionConfig, TrainConfig
@@ -221,8 +221,7 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
         "command": command_line(),
         "code_version": code_version(),
         "data": str(config.data),
-        "data_summary": json.loads((Path(config.data) / "dataset.json").read_text()).get("splits")
-        if (Path(config.data) / "dataset.json").exists() else None,
+        "data_summary": split_summaries(config.data),
         "teacher": teacher_path,
         "init": init_path,
         "teacher_code_version": teacher_info.get("code_version") if teacher_info else None,
