@@ -128,3 +128,9 @@ if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "hand-student-images" == $ONLY ) ]]; th
   rewind predict-upper --body "$SHIP/body-student-images.pt" --data "$DETECTED" --splits train,val
 fi
 THREADS=1 run hand-student-images 1500 0.5 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 2.5e-4 --init "$SHIP/hand-student.pt" --data "$DETECTED" --upper-from predicted
+# The baseline that ignores the cameras: the training split's mean pose in the device's
+# frame, which `rewind track --model mean-pose` places at every frame's device pose (no
+# training: a few seconds).
+if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "mean-pose" == $ONLY ) ]]; then
+  rewind mean-pose --data "$DATA" --out "$SHIP/mean-pose.json"
+fi
