@@ -1,8 +1,8 @@
 """What the README's main command prints, and how it moves with the model, the prior
 and the seed: `enroll` of samples/photos, then `rewind track samples/clip` with the
-mean-pose baseline (it ignores the cameras), and the student and the teacher with that
-profile (its exemplars, or for the student also its height) and without, and the student
-with the clip's own identity (its true exemplars), over 5 diffusion seeds, each scored as
+student and the teacher with that profile (its exemplars, or for the student also its
+height) and without, the student with the clip's own identity (its true exemplars), and
+the mean-pose baseline (it ignores the cameras), over 5 diffusion seeds, each scored as
 `rewind evaluate` scores it against samples/clip/gt.json.
 
     python -m benchmarks.sample_clip [--seeds 5]
@@ -45,10 +45,11 @@ def main(argv: list[str] | None = None) -> int:
         _run(enroll_main, ["--photos", str(PHOTOS), "--height", str(HEIGHT_M), "--store", str(store)])
         profile = ["--store", str(store), "--profile-id", ProfileStore(store).list()[0].id]
         truth = ["--profile", str(CLIP / "gt.json")]  # the clip's own identity: its true exemplars
-        for model, prior, who in (("mean-pose", "none", []), ("student", "exemplar", profile), ("student", "none", []),
+        for model, prior, who in (("student", "exemplar", profile), ("student", "none", []),
                                   ("student", "true exemplars", truth),
                                   ("student", "height", [*profile, "--prior", "height"]),
-                                  ("teacher", "exemplar", profile), ("teacher", "none", [])):
+                                  ("teacher", "exemplar", profile), ("teacher", "none", []),
+                                  ("mean-pose", "none", [])):
             runs = []
             for seed in range(1 if model == "mean-pose" else args.seeds):  # no sampling noise
                 out = Path(tmp) / "result.json"
