@@ -4,8 +4,11 @@ Protocol (JSON text messages):
 
     client -> {"rig": <rewind.rig/1>, "identity_id": optional, "prior": optional,
                "model": "student" (default) | "teacher" | "perframe", "seed": 0,
+               "input": "keypoints" (default) | "images": the 2D keypoints sent are the
+               toolkit's image front-end's (then the student is the pair fine-tuned on
+               its detections, as `POST /track` tracking images runs),
                "api_key": when the server has keys and no X-API-Key header was sent}
-    server -> {"ready": true, "model": ..., "prior": ...}
+    server -> {"ready": true, "model": ..., "prior": ..., "input": ...}
     client -> {"keypoints2d": [2 x 56 x [u, v, confidence]], "camera_poses": [2 x 4x4]}
     server -> {"frame": t, "keypoints": 56 x [x, y, z], "ms": compute time}
     ...
@@ -59,12 +62,13 @@ def _array(message: dict, key: str, shape: tuple[int, ...]) -> np.ndarray:
 
 
 def _open(hello: dict, key, settings, store):
-    """The tracker (and its model and prior names) a stream's first message asks for."""
+    """The tracker a stream's first message asks for, and what it runs (model, prior and
+    input names)."""
     import torch
 
     from body.cameras import StereoRig
     from enroll.store import ProfileNotFound, StoreError
-    from tracker.pipeline import BASELINES, ModelError, shipped_cascade
+    from tracker.pipeline import BASELINES, INPUTS, ModelError, shipped_cascade
 
     try:
         rig = StereoRig.from_dict(hello.get("rig"), prefix="rig: ")
@@ -92,8 +96,11 @@ def _open(hello: dict, key, settings, store):
         raise _Bad(f"model {model}: streams need a network model (student, teacher or perframe)")
     if prior not in (None, "none") and identity is None:
         raise _Bad(f"prior {prior} conditions on an enrolled identity: give identity_id")
+    inputs = hello.get("input", "keypoints")
+    if inputs not in INPUTS:
+        raise _Bad(f"input: expected one of {', '.join(INPUTS)} (where the 2D keypoints come from)")
     try:
-        cascade = shipped_cascade(model, prior)
+        cascade = shipped_cascade(model, prior, inputs)
     except ModelError as e:
         raise _Bad(str(e)) from None
     seed = hello.get("seed", 0)
@@ -103,7 +110,7 @@ def _open(hello: dict, key, settings, store):
     use = identity is not None and prior != "none"
     with torch.no_grad():
         tracker.reset(identity if use else None)
-    return tracker, model, cascade.prior if use else "none"
+    return tracker, {"model": model, "prior": cascade.prior if use else "none", "input": inputs}
 
 
 def _step(gate, tracker, detections, poses):
@@ -181,8 +188,8 @@ async def _serve(websocket: WebSocket, hello: dict, key, settings, store, gate, 
 
     profile_id = hello.get("identity_id")
     with watch.using(profile_id if isinstance(profile_id, str) else None) as deleted:
-        tracker, model, prior = await run_in_threadpool(_open, hello, key, settings, store)
-        await websocket.send_json({"ready": True, "model": model, "prior": prior})
+        tracker, setup = await run_in_threadpool(_open, hello, key, settings, store)
+        await websocket.send_json({"ready": True, **setup})
         for frame in range(settings.max_stream_frames):
             message = await _message(websocket, settings, settings.stream_idle_timeout_s, "frame", deleted)
             detections = torch.as_tensor(_array(message, "keypoints2d", (2, 56, 3)), dtype=torch.float32)

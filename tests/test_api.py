@@ -102,26 +102,50 @@ def test_the_mean_pose_baseline_tracks_and_refuses_an_identity(server, clip):
     assert r.json()["detail"] == "model mean-pose takes no identity prior: leave out identity_id"
 
 
-def test_the_stream_answers_every_frame_as_the_offline_track_does(server, clip):
+@contextmanager
+def _stream(url, clip, count=10, **hello):
+    """A stream opened with `hello` and sent the clip's first `count` frames: its ready
+    answer and keypoints (count, 56, 3), the socket still open."""
     from websockets.sync.client import connect
 
-    url, _ = server
-    offline = np.array(httpx.post(f"{url}/track", files=_clip_files(clip), timeout=60).json()["keypoints"])
-    rig = json.loads((clip / "rig.json").read_text())
     frames = json.loads((clip / "keypoints2d.json").read_text())["frames"]
     poses = json.loads((clip / "poses.json").read_text())["frames"]
     streamed = []
     with connect(url.replace("http", "ws") + "/track/stream") as ws:
-        ws.send(json.dumps({"rig": rig}))
-        assert json.loads(ws.recv())["ready"]
-        for detections, pose in zip(frames[:10], poses[:10]):
+        ws.send(json.dumps({"rig": json.loads((clip / "rig.json").read_text()), **hello}))
+        ready = json.loads(ws.recv())
+        assert ready["ready"], ready
+        for detections, pose in zip(frames[:count], poses[:count]):
             ws.send(json.dumps({"keypoints2d": detections, "camera_poses": [pose["T_world_left"], pose["T_world_right"]]}))
             answer = json.loads(ws.recv())
             assert answer["frame"] == len(streamed) and answer["ms"] > 0
             streamed.append(answer["keypoints"])
+        yield ws, ready, np.array(streamed)
+
+
+def test_the_stream_answers_every_frame_as_the_offline_track_does(server, clip):
+    url, _ = server
+    offline = np.array(httpx.post(f"{url}/track", files=_clip_files(clip), timeout=60).json()["keypoints"])
+    with _stream(url, clip) as (ws, ready, streamed):
+        assert ready["input"] == "keypoints"
         ws.send(json.dumps({"keypoints2d": [[0, 0]], "camera_poses": []}))
         assert "keypoints2d: expected finite numbers of shape (2, 56, 3)" in json.loads(ws.recv())["error"]
-    assert np.abs(np.array(streamed) - offline[:10]).max() < 1e-4
+    assert np.abs(streamed - offline[:10]).max() < 1e-4
+
+
+def test_a_stream_of_the_front_ends_keypoints_runs_the_student_fine_tuned_on_them(server, clip):
+    from body.clip import load_clip
+    from tracker.pipeline import clip_detections, shipped_cascade, track_clip
+
+    url, _ = server
+    with _stream(url, clip, input="images") as (_, ready, streamed):
+        assert ready["input"] == "images"
+    loaded = load_clip(clip)
+    detections = clip_detections(loaded, "keypoints")[0][:10]
+    expected = {inputs: track_clip(shipped_cascade("student", None, inputs), loaded.rig, detections,
+                                   loaded.camera_poses[:10]) for inputs in ("images", "keypoints")}
+    assert np.abs(streamed - expected["images"]).max() < 1e-4
+    assert np.abs(streamed - expected["keypoints"]).max() > 1e-3  # not the plain student
 
 
 @pytest.mark.parametrize("case, status, message", [

@@ -340,6 +340,8 @@ def test_idle_unauthenticated_sockets_never_take_a_queue_place(server, clip):
      "conditions on an enrolled identity"),
     ("a baseline without a network", lambda c: _hello(c, model="mean-pose", api_key="alice-key-123"),
      "model mean-pose: streams need a network model"),
+    ("an unknown input", lambda c: _hello(c, input="video", api_key="alice-key-123"),
+     "input: expected one of images, keypoints"),
 ])
 def test_bad_stream_openings_close_with_a_clear_error(server, clip, case, send, message):
     url, _ = server
