@@ -3,12 +3,16 @@ read back with a check of its format, and the command line that made it."""
 
 from __future__ import annotations
 
+import io
+import lzma
 import os
 import sys
 from pathlib import Path
 from typing import Any
 
 import torch
+
+XZ_MAGIC = b"\xfd7zXZ\x00"
 
 
 def save_payload(path: str | Path, payload: dict[str, Any]) -> None:
@@ -23,7 +27,10 @@ def save_payload(path: str | Path, payload: dict[str, Any]) -> None:
 def load_payload(path: str | Path, fmt: str, what: str) -> dict[str, Any]:
     """The payload of a checkpoint of format `fmt` (`what` names it in errors)."""
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=False)
+        raw = Path(path).read_bytes()
+        if raw.startswith(XZ_MAGIC):  # a shipped file kept small with `xz` (scripts/train_real_motion.sh)
+            raw = lzma.decompress(raw)
+        payload = torch.load(io.BytesIO(raw), map_location="cpu", weights_only=False)
     except FileNotFoundError:
         raise FileNotFoundError(f"{path}: no such checkpoint") from None
     if not isinstance(payload, dict) or payload.get("format") != fmt:

@@ -28,6 +28,10 @@ ship() {  # ship NAME: the run's best weights, learning curve and resume state
   mkdir -p "$SHIP"
   [[ -f "$RUNS/$name/best.pt" ]] || return 0
   cp "$RUNS/$name/best.pt" "$SHIP/$name.pt"
+  # weights over 8 MB are shipped xz-compressed (lossless; the loader reads them as they are)
+  if (( $(stat -c %s "$SHIP/$name.pt") > 8 * 1000 * 1000 )); then
+    xz -9e -T1 -c "$SHIP/$name.pt" > "$SHIP/$name.pt.xz" && mv "$SHIP/$name.pt.xz" "$SHIP/$name.pt"
+  fi
   cp "$RUNS/$name/metrics.jsonl" "$SHIP/$name.metrics.jsonl"
   # a resume state holds the optimiser's moments too (3x the weights): one over the limit
   # stays in RUNS, and the run resumes from there on this machine only

@@ -63,3 +63,17 @@ def test_the_mean_pose_baseline_ignores_what_the_cameras_see():
     # one pose in every frame, carried with the device: its head-to-ankle span never changes
     span = np.linalg.norm(tracked[:, 0] - tracked[:, 13], axis=-1)
     assert np.ptp(span) < 1e-9 and 1.0 < span[0] < 2.0
+
+
+def test_an_xz_compressed_checkpoint_loads_as_the_plain_file_does(tmp_path):
+    import lzma
+
+    import torch
+
+    from tracker.checkpoint import load_checkpoint
+
+    model, _ = load_checkpoint(SHIPPED / "perframe-joint.pt")
+    packed = tmp_path / "packed.pt"
+    packed.write_bytes(lzma.compress((SHIPPED / "perframe-joint.pt").read_bytes()))
+    again, _ = load_checkpoint(packed)
+    assert all(torch.equal(a, b) for a, b in zip(model.state_dict().values(), again.state_dict().values()))
