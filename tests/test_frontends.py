@@ -108,7 +108,8 @@ def test_the_default_front_end_feeds_a_complete_enrolment_without_sidecars(bare_
     rest = canonicalize(anny_body.rest_keypoints(torch.as_tensor([truth.shape]))[0].double())[None, :16]
     true = torch.as_tensor(truth.exemplars)[:, :16]
     rest_error = float((procrustes_align(rest.expand_as(true), true) - true).norm(dim=-1).mean() * 1000)
-    # and below the 57 mm the pose prior's mean pose scores here: the fit reads the photos
+    # and near what photo-alone fits reach in the enrolment benchmark (53.7 mm,
+    # benchmarks/results/enrolment_mediapipe.json), where the prior's mode pose scores 76-124
     assert scores["exemplar_pa_mpjpe_body_mm"] < min(55.0, 0.6 * rest_error), (scores, rest_error)
 
 
