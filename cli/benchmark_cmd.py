@@ -186,11 +186,13 @@ def _exemplar_rows(directory: Path):
 LENGTH_PIECE = 196
 
 
-def _length_rows(directory: Path):
+def _length_rows(directory: Path, data: Path):
     """The student on the 1960-frame sequences tracked whole, and on the same sequences
-    tracked as ten independent 196-frame pieces (same motions: only the length differs)."""
-    return [(f"REWIND student, {how}", _cascade(directory, "body-student", "hand-student"), "test_long", piece)
-            for how, piece in ((f"{LENGTH_PIECE}-frame pieces", LENGTH_PIECE), ("1960 frames whole", None))]
+    tracked as ten independent 196-frame pieces (same motions: only the length differs),
+    after the mean pose on those sequences."""
+    return [(*_mean_pose_row(data), "test_long", None),
+            *[(f"REWIND student, {how}", _cascade(directory, "body-student", "hand-student"), "test_long", piece)
+              for how, piece in ((f"{LENGTH_PIECE}-frame pieces", LENGTH_PIECE), ("1960 frames whole", None))]]
 
 
 TITLES = {"table1": "Table 1a", "priors": "Table 1a's priors in the No Diffusion family",
@@ -203,7 +205,7 @@ def run_table(args: argparse.Namespace) -> int:
 
     def table_rows(directory: Path):
         if args.table == "length":
-            return _length_rows(directory)
+            return _length_rows(directory, Path(args.data))
         enrolled = (Path(args.data) / args.split / "enrolled").is_dir()
         table = {"table1": lambda: _table1_rows(directory, Path(args.data), enrolled),
                  "priors": lambda: _regression_prior_rows(directory, Path(args.data), enrolled),

@@ -80,6 +80,12 @@ run hand-teacher 22000 1.75 train --part hand --size teacher
 # loss weights). A budget that fits the session it ran in, not convergence. The cascade's
 # hand student (hand-student, below) is this one fine-tuned on the body student's upper bodies.
 run hand-student-true-upper 4000 0.8 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 5e-4
+# The ablation's Sep. Body-Hand row: the hand teacher's network and steps without its
+# upper-body condition (hand MPJPE is wrist-relative, so it compares with the Multi-Step row's
+# hands). On one thread, beside the benchmarks: 4.0 h for the hand teacher's 22,000 steps
+# (0.6 s per step over its first 1,000 beside an enrolment, against the hand teacher's
+# 0.24 s alone on two threads).
+THREADS=1 run hand-separate 22000 4.0 train --part hand --size teacher --no-upper-body
 # The baselines of Table 1 and the ablations, within smaller budgets. Each trains on one
 # thread, which leaves the other core free for other work; steps planned from 60 steps measured
 # alone on one thread: 0.20 s (body regression at the teacher's size), 0.56 s (per-frame

@@ -17,7 +17,8 @@ def workspace(anny_body, tmp_path_factory):
     root = tmp_path_factory.mktemp("track")
     config = BenchmarkConfig(name="tiny", mocap_fraction=0.0, splits={
         "train": SplitConfig(identities=2, first_identity_seed=0, clips_per_identity=1, clip_frames=40),
-        "val": SplitConfig(identities=1, first_identity_seed=50, clips_per_identity=1, clip_frames=20)})
+        "val": SplitConfig(identities=1, first_identity_seed=50, clips_per_identity=1, clip_frames=20),
+        "test_long": SplitConfig(identities=1, first_identity_seed=60, clips_per_identity=1, clip_frames=40)})
     build_dataset(root / "data", config, progress=False)
     clip = root / "clip"
     assert rewind_main(["synth", "clip", "--out", str(clip), "--seconds", "1", "--identity-seed", "9", "--no-render"]) == 0
@@ -28,6 +29,19 @@ def _train(workspace, *extra):
     flags = ["--data", str(workspace / "data"), "--steps", "4", "--window", "20", "--batch-size", "2",
              "--validate-every", "2"]
     return rewind_main(["train", "--size", "student", *flags, *extra])
+
+
+def _student_checkpoints(workspace, folder):
+    """A checkpoints folder holding a tiny body and hand model as the students."""
+    import shutil
+
+    checkpoints = workspace / folder
+    checkpoints.mkdir()
+    for name in ("body", "hand"):
+        if not (workspace / name / "model.pt").exists():
+            assert _train(workspace, "--out", str(workspace / name), "--part", name) == 0
+        shutil.copy(workspace / name / "model.pt", checkpoints / f"{name}-student.pt")
+    return checkpoints
 
 
 def test_triangulation_tracks_a_clip_into_a_keypoint_file(workspace):
@@ -93,14 +107,7 @@ def test_tracking_without_keypoints_or_model_is_a_clear_error(workspace, capsys)
 
 
 def test_the_benchmarks_write_their_tables_with_the_command(workspace):
-    import shutil
-
-    checkpoints = workspace / "checkpoints"
-    checkpoints.mkdir()
-    for name in ("body", "hand"):
-        if not (workspace / name / "model.pt").exists():
-            assert _train(workspace, "--out", str(workspace / name), "--part", name) == 0
-        shutil.copy(workspace / name / "model.pt", checkpoints / f"{name}-student.pt")
+    checkpoints = _student_checkpoints(workspace, "checkpoints")
     prefix = workspace / "table1"
     argv = ["benchmark", "table1", "--data", str(workspace / "data"), "--checkpoints", str(checkpoints),
             "--split", "val", "--seeds", "2", "--out", str(prefix)]
@@ -122,6 +129,18 @@ def test_the_benchmarks_write_their_tables_with_the_command(workspace):
     speed = workspace / "speed.json"
     assert rewind_main(["benchmark", "speed", "--checkpoints", str(checkpoints), "--frames", "20", "--out", str(speed)]) == 0
     assert json.loads(speed.read_text())["student"]["streaming_ms_per_frame_median"] > 0
+
+
+def test_the_length_table_puts_the_mean_pose_beside_the_student_tracked_whole_and_in_pieces(workspace):
+    checkpoints = _student_checkpoints(workspace, "length-checkpoints")
+    prefix = workspace / "length"
+    argv = ["benchmark", "length", "--data", str(workspace / "data"), "--checkpoints", str(checkpoints),
+            "--seeds", "1", "--out", str(prefix)]
+    assert rewind_main(argv) == 0
+    rows = json.loads(prefix.with_suffix(".json").read_text())["rows"]
+    assert [r["method"] for r in rows] == ["Mean pose (ignores the images)", "REWIND student, 196-frame pieces",
+                                           "REWIND student, 1960 frames whole"]
+    assert all(r["mpjpe_body"] > 0 for r in rows) and rows[0]["training_seeds"] == 1
 
 
 def test_rows_trained_with_two_seeds_report_their_mean_and_half_range(workspace):
