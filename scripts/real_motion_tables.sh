@@ -28,5 +28,5 @@ rewind benchmark ablation --data "$DATA" --checkpoints "$CKPT" "${second[@]}" --
   --out "$OUT/ablation-test_novel"
 # from images: every test clip rendered again through the ego front-end (cached in data/frontend-cache)
 python -m benchmarks.frontend --data "$DATA" --checkpoints "$CKPT" --seeds "$SEEDS" --out "$OUT/frontend"
-rewind benchmark exemplars --data "$DATA" --checkpoints "$CKPT" --seeds "$SEEDS" --out "$OUT/exemplars"
-rewind benchmark length --data "$DATA" --checkpoints "$CKPT" --seeds "$SEEDS" --out "$OUT/length"
+rewind benchmark exemplars --data "$DATA" --checkpoints "$CKPT" "${second[@]}" --seeds "$SEEDS" --out "$OUT/exemplars"
+rewind benchmark length --data "$DATA" --checkpoints "$CKPT" "${second[@]}" --seeds "$SEEDS" --out "$OUT/length"
