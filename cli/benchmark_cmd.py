@@ -173,9 +173,9 @@ def _ablation_rows(directory: Path, data: Path):
 EXEMPLAR_COUNTS = (5, 10, 25)
 
 
-def _exemplar_rows(directory: Path):
+def _exemplar_rows(directory: Path, data: Path):
     student = _cascade(directory, "body-student", "hand-student")
-    rows = [("REWIND student, no prior", student)]
+    rows = [_mean_pose_row(data), ("REWIND student, no prior", student)]
     for count in EXEMPLAR_COUNTS:
         rows.append((f"+ Exemplar-dagger, {count} exemplars",
                      _cascade(directory, "body-student", "hand-student", use_prior=True, exemplar_count=count)
@@ -209,7 +209,7 @@ def run_table(args: argparse.Namespace) -> int:
         enrolled = (Path(args.data) / args.split / "enrolled").is_dir()
         table = {"table1": lambda: _table1_rows(directory, Path(args.data), enrolled),
                  "priors": lambda: _regression_prior_rows(directory, Path(args.data), enrolled),
-                 "ablation": lambda: _ablation_rows(directory, Path(args.data)), "exemplars": lambda: _exemplar_rows(directory)}
+                 "ablation": lambda: _ablation_rows(directory, Path(args.data)), "exemplars": lambda: _exemplar_rows(directory, Path(args.data))}
         return [(label, method, args.split, None) for label, method in table[args.table]()]
 
     rows = table_rows(Path(args.checkpoints))

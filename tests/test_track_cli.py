@@ -15,7 +15,7 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="module")
 def workspace(anny_body, tmp_path_factory):
     root = tmp_path_factory.mktemp("track")
-    config = BenchmarkConfig(name="tiny", mocap_fraction=0.0, splits={
+    config = BenchmarkConfig(name="tiny", mocap_fraction=0.0, exemplar_clips=1, splits={
         "train": SplitConfig(identities=2, first_identity_seed=0, clips_per_identity=1, clip_frames=40),
         "val": SplitConfig(identities=1, first_identity_seed=50, clips_per_identity=1, clip_frames=20),
         "test_long": SplitConfig(identities=1, first_identity_seed=60, clips_per_identity=1, clip_frames=40)})
@@ -141,6 +141,23 @@ def test_the_length_table_puts_the_mean_pose_beside_the_student_tracked_whole_an
     assert [r["method"] for r in rows] == ["Mean pose (ignores the images)", "REWIND student, 196-frame pieces",
                                            "REWIND student, 1960 frames whole"]
     assert all(r["mpjpe_body"] > 0 for r in rows) and rows[0]["training_seeds"] == 1
+
+
+def test_the_exemplar_count_table_puts_the_mean_pose_beside_the_student_with_5_10_and_25(workspace):
+    import shutil
+
+    checkpoints = _student_checkpoints(workspace, "exemplar-checkpoints")
+    body = workspace / "body-exemplar"
+    assert _train(workspace, "--out", str(body), "--part", "body", "--prior", "exemplar") == 0
+    shutil.copy(body / "model.pt", checkpoints / "body-student.pt")
+    prefix = workspace / "exemplars"
+    argv = ["benchmark", "exemplars", "--data", str(workspace / "data"), "--checkpoints", str(checkpoints),
+            "--split", "val", "--seeds", "1", "--out", str(prefix)]
+    assert rewind_main(argv) == 0
+    rows = json.loads(prefix.with_suffix(".json").read_text())["rows"]
+    assert [r["method"] for r in rows] == ["Mean pose (ignores the images)", "REWIND student, no prior",
+                                           *(f"+ Exemplar-dagger, {n} exemplars" for n in (5, 10, 25))]
+    assert all(r["mpjpe_body"] > 0 for r in rows)
 
 
 def test_rows_trained_with_two_seeds_report_their_mean_and_half_range(workspace):
