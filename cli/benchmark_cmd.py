@@ -108,11 +108,11 @@ def _cascade(directory: Path, body_name: str, hand_name: str | None, hand_requir
     return Method(body_name, body, hand, info.get("sample_steps", 10), (hinfo or {}).get("sample_steps", 10), **kw)
 
 
-def _mean_pose_row(data: Path):
-    """The baseline that ignores the images, first in every table of methods."""
+def _mean_pose_method(data: Path):
+    """The baseline that ignores the images, which `run_table` puts first in every table."""
     from tracker.evaluation import Method, training_mean_pose
 
-    return "Mean pose (ignores the images)", Method("mean pose", deterministic=True, mean_pose=training_mean_pose(data))
+    return Method("mean pose", deterministic=True, mean_pose=training_mean_pose(data))
 
 
 def _prior_rows(directory: Path, body: str, hand: str, enrolled: bool, **kw):
@@ -136,28 +136,26 @@ def _prior_rows(directory: Path, body: str, hand: str, enrolled: bool, **kw):
     return rows
 
 
-def _table1_rows(directory: Path, data: Path, enrolled: bool = False):
+def _table1_rows(directory: Path, enrolled: bool = False):
     """(label, Method or None when its checkpoints are missing)."""
     from tracker.evaluation import Method
 
-    return [_mean_pose_row(data), ("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
+    return [("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
             ("Per-frame regression", _cascade(directory, "perframe-joint", None, deterministic=True)),
             ("REWIND (one-step student)", _cascade(directory, "body-student", "hand-student")),
             ("REWIND teacher (10 steps)", _cascade(directory, "body-teacher", "hand-teacher")),
             *_prior_rows(directory, "body-student", "hand-student", enrolled)]
 
 
-def _regression_prior_rows(directory: Path, data: Path, enrolled: bool = False):
+def _regression_prior_rows(directory: Path, enrolled: bool = False):
     """Table 1a's prior rows in the No Diffusion family, whose models cost a quarter of a
     diffusion teacher and student: each prior's model trained as body-nodiffusion is."""
-    return [_mean_pose_row(data),
-            ("No Diffusion, no prior", _cascade(directory, "body-nodiffusion", "hand-nodiffusion", deterministic=True)),
+    return [("No Diffusion, no prior", _cascade(directory, "body-nodiffusion", "hand-nodiffusion", deterministic=True)),
             *_prior_rows(directory, "body-nodiffusion", "hand-nodiffusion", enrolled, deterministic=True)]
 
 
-def _ablation_rows(directory: Path, data: Path):
-    return [_mean_pose_row(data),
-            ("No Diffusion (regression)", _cascade(directory, "body-nodiffusion", "hand-nodiffusion", deterministic=True)),
+def _ablation_rows(directory: Path):
+    return [("No Diffusion (regression)", _cascade(directory, "body-nodiffusion", "hand-nodiffusion", deterministic=True)),
             ("Joint Body-Hand (one model, distilled)", _cascade(directory, "joint-student", None)),
             ("Sep. Body-Hand (hands without the upper body)",
              _cascade(directory, "body-student", "hand-separate", hand_required=True)),
@@ -173,9 +171,9 @@ def _ablation_rows(directory: Path, data: Path):
 EXEMPLAR_COUNTS = (5, 10, 25)
 
 
-def _exemplar_rows(directory: Path, data: Path):
+def _exemplar_rows(directory: Path):
     student = _cascade(directory, "body-student", "hand-student")
-    rows = [_mean_pose_row(data), ("REWIND student, no prior", student)]
+    rows = [("REWIND student, no prior", student)]
     for count in EXEMPLAR_COUNTS:
         rows.append((f"+ Exemplar-dagger, {count} exemplars",
                      _cascade(directory, "body-student", "hand-student", use_prior=True, exemplar_count=count)
@@ -186,13 +184,11 @@ def _exemplar_rows(directory: Path, data: Path):
 LENGTH_PIECE = 196
 
 
-def _length_rows(directory: Path, data: Path):
+def _length_rows(directory: Path):
     """The student on the 1960-frame sequences tracked whole, and on the same sequences
-    tracked as ten independent 196-frame pieces (same motions: only the length differs),
-    after the mean pose on those sequences."""
-    return [(*_mean_pose_row(data), "test_long", None),
-            *[(f"REWIND student, {how}", _cascade(directory, "body-student", "hand-student"), "test_long", piece)
-              for how, piece in ((f"{LENGTH_PIECE}-frame pieces", LENGTH_PIECE), ("1960 frames whole", None))]]
+    tracked as ten independent 196-frame pieces (same motions: only the length differs)."""
+    return [(f"REWIND student, {how}", _cascade(directory, "body-student", "hand-student"), "test_long", piece)
+            for how, piece in ((f"{LENGTH_PIECE}-frame pieces", LENGTH_PIECE), ("1960 frames whole", None))]
 
 
 TITLES = {"table1": "Table 1a", "priors": "Table 1a's priors in the No Diffusion family",
@@ -205,35 +201,37 @@ def run_table(args: argparse.Namespace) -> int:
 
     def table_rows(directory: Path):
         if args.table == "length":
-            return _length_rows(directory, Path(args.data))
+            return _length_rows(directory)
         enrolled = (Path(args.data) / args.split / "enrolled").is_dir()
-        table = {"table1": lambda: _table1_rows(directory, Path(args.data), enrolled),
-                 "priors": lambda: _regression_prior_rows(directory, Path(args.data), enrolled),
-                 "ablation": lambda: _ablation_rows(directory, Path(args.data)), "exemplars": lambda: _exemplar_rows(directory, Path(args.data))}
+        table = {"table1": lambda: _table1_rows(directory, enrolled),
+                 "priors": lambda: _regression_prior_rows(directory, enrolled),
+                 "ablation": lambda: _ablation_rows(directory), "exemplars": lambda: _exemplar_rows(directory)}
         return [(label, method, args.split, None) for label, method in table[args.table]()]
 
-    rows = table_rows(Path(args.checkpoints))
-    # the other training seed's method of each row (None: no such checkpoint there)
-    others = ([method for _, method, _, _ in table_rows(Path(args.seed_checkpoints))] if args.seed_checkpoints
-              else [None] * len(rows))
-    for split in {split for _, _, split, _ in rows}:
-        if not (Path(args.data) / split).is_dir():
-            raise CommandError(f"--data {args.data}: no {split} split; build it with `rewind synth dataset`")
+    split = "test_long" if args.table == "length" else args.split
+    rows = [("Mean pose (ignores the images)", _mean_pose_method(Path(args.data)), split, None),
+            *table_rows(Path(args.checkpoints))]
+    # the other training seed's method of each row (None: no such checkpoint there; the
+    # mean pose has no training seed)
+    others = ([None, *(method for _, method, _, _ in table_rows(Path(args.seed_checkpoints)))]
+              if args.seed_checkpoints else [None] * len(rows))
+    if not (Path(args.data) / split).is_dir():
+        raise CommandError(f"--data {args.data}: no {split} split; build it with `rewind synth dataset`")
     if args.table == "exemplars" and not (Path(args.data) / args.split / "exemplar_pool.npy").is_file():
         raise CommandError(f"--data {args.data}: the {args.split} split has no exemplar pools to draw 5 or 25 "
                            f"exemplars from (build a dataset whose config sets exemplar_clips)")
     results = []
-    for (label, method, split, piece), other in zip(rows, others):
+    for (label, method, row_split, piece), other in zip(rows, others):
         if method is None:
             results.append({"method": label, "missing": "no checkpoint"})
             print(f"{label:50s} (no checkpoint)")
             continue
         if method.body is not None and method.body.config.part == "body" and method.hand is None:
             label += " (body only: no hand model)"
-        metrics = evaluate(method, args.data, split, args.seeds, args.max_clips, piece)
+        metrics = evaluate(method, args.data, row_split, args.seeds, args.max_clips, piece)
         row = {"method": label, **{k: round(v, 2) for k, v in metrics.items()}, "training_seeds": 1}
         if other is not None and method.body is not None:  # a baseline without models has no training seed
-            again = evaluate(other, args.data, split, args.seeds, args.max_clips, piece)
+            again = evaluate(other, args.data, row_split, args.seeds, args.max_clips, piece)
             row.update({k: round((metrics[k] + again[k]) / 2, 2) for k in COLUMNS if k in metrics and k in again})
             row.update({f"{k}_half_range": round(abs(metrics[k] - again[k]) / 2, 2)
                         for k in COLUMNS if k in metrics and k in again})
@@ -245,7 +243,6 @@ def run_table(args: argparse.Namespace) -> int:
                + (f" --split {args.split}" if args.table != "length" else "") + f" --seeds {args.seeds}"
                + (f" --max-clips {args.max_clips}" if args.max_clips else "")
                + (f" --out {args.out}" if args.out != f"benchmarks/results/{args.table}" else ""))
-    split = "test_long" if args.table == "length" else args.split
     _write(args.out, f"{TITLES[args.table]} ({split} split of {args.data}, mm)", command, results)
     return 0
 
