@@ -157,8 +157,10 @@ def _regression_prior_rows(directory: Path, enrolled: bool = False):
 def _ablation_rows(directory: Path):
     return [("No Diffusion (regression)", _cascade(directory, "body-nodiffusion", "hand-nodiffusion", deterministic=True)),
             ("Joint Body-Hand (one model, distilled)", _cascade(directory, "joint-student", None)),
-            ("Sep. Body-Hand (hands without the upper body)",
+            ("Sep. Body-Hand (hands without the upper body, 10-step teacher)",
              _cascade(directory, "body-student", "hand-separate", hand_required=True)),
+            ("Sep. Body-Hand (hands without the upper body, distilled one-step student)",
+             _cascade(directory, "body-student", "hand-student-separate", hand_required=True)),
             ("No Diffusion Distill. (one step, no teacher)", _cascade(directory, "body-onestep", "hand-onestep")),
             ("REWIND (distilled one-step student)", _cascade(directory, "body-student", "hand-student")),
             ("REWIND, hand student trained on noisy upper bodies",

@@ -85,7 +85,12 @@ run hand-student-true-upper 4000 0.8 distill --teacher "$SHIP/hand-teacher.pt" -
 # hands). On one thread, beside the benchmarks: 4.0 h for the hand teacher's 22,000 steps
 # (0.6 s per step over its first 1,000 beside an enrolment, against the hand teacher's
 # 0.24 s alone on two threads).
+# Steps 8,500-22,000 ran alone on both cores (0.27 s per step): the same line with THREADS=2.
 THREADS=1 run hand-separate 22000 4.0 train --part hand --size teacher --no-upper-body
+# Its one-step student, so that the Sep. Body-Hand row also compares one-step hands with the
+# cascade's: distilled as the true-upper hand student is (same size, learning rate, steps
+# and budget), from the teacher without the upper body.
+run hand-student-separate 4000 0.8 distill --teacher "$SHIP/hand-separate.pt" --size paper-student --lr 5e-4
 # The baselines of Table 1 and the ablations, within smaller budgets. Each trains on one
 # thread, which leaves the other core free for other work; steps planned from 60 steps measured
 # alone on one thread: 0.20 s (body regression at the teacher's size), 0.56 s (per-frame

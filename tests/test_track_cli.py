@@ -203,7 +203,7 @@ def test_a_body_model_without_its_hand_model_is_scored_on_the_body_alone(workspa
         assert student["mpjpe_body"] > 0 and "mpjpe_hand" not in student and "bone_err" not in student
         assert "n/a" in prefix.with_suffix(".md").read_text()
     # a row about the hand model needs it
-    assert rows["Sep. Body-Hand (hands without the upper body)"]["missing"] == "no checkpoint"
+    assert rows["Sep. Body-Hand (hands without the upper body, 10-step teacher)"]["missing"] == "no checkpoint"
 
 
 def test_the_priors_table_compares_each_prior_in_the_regression_family(workspace):
