@@ -88,8 +88,8 @@ run hand-student-true-upper 4000 0.8 distill --teacher "$SHIP/hand-teacher.pt" -
 # Steps 8,500-22,000 ran alone on both cores (0.27 s per step): the same line with THREADS=2.
 THREADS=1 run hand-separate 22000 4.0 train --part hand --size teacher --no-upper-body
 # Its one-step student, so that the Sep. Body-Hand row also compares one-step hands with the
-# cascade's: distilled as the true-upper hand student is (same size, learning rate, steps
-# and budget), from the teacher without the upper body. Its steps ran at 1.03 s, not 0.70, so
+# cascade's: distilled as the true-upper hand student is (same size, learning rate and
+# steps), from the teacher without the upper body. Its steps ran at 1.03 s, not 0.70, so
 # the 0.8 h budget ran out at step 2,804; raised to 1.2 h to fit the 4,000 planned steps.
 run hand-student-separate 4000 1.2 distill --teacher "$SHIP/hand-separate.pt" --size paper-student --lr 5e-4
 # The baselines of Table 1 and the ablations, within smaller budgets. Each trains on one
