@@ -3,7 +3,7 @@
 Protocol (JSON text messages):
 
     client -> {"rig": <rewind.rig/1>, "identity_id": optional, "prior": optional,
-               "model": "student" (default) | "teacher" | "perframe", "seed": 0,
+               "model": "student" (default) | "onestep" | "teacher" | "perframe", "seed": 0,
                "input": "keypoints" (default) | "images": the 2D keypoints sent are the
                toolkit's image front-end's (then the student is the pair fine-tuned on
                its detections, as `POST /track` tracking images runs),

@@ -37,8 +37,8 @@ def add_parser(sub) -> None:
                    "(the exemplars enrolment made from photos of each clip's exemplar poses, when the split has "
                    "them from `python -m benchmarks.enrolled_exemplars`; else ground-truth exemplars with "
                    f"{100 * EXEMPLAR_NOISE_M:.0f} cm noise standing in) and + Exemplar-dagger (ground-truth "
-                   "exemplars). Rows without a "
-                   "checkpoint are listed as missing.", "test"),
+                   "exemplars), then the one-step cascade (`rewind track --model onestep`) without a prior "
+                   "and with the exemplars. Rows without a checkpoint are listed as missing.", "test"),
         "priors": ("Table 1a's identity priors in the No Diffusion family (regression models)",
                    "No Diffusion (the teacher's network trained as plain regression) without a prior, + Height / "
                    "+ Shape / + Bone lengths (body-nodiffusion-height, -shape, -bones: each trained as "
@@ -48,7 +48,9 @@ def add_parser(sub) -> None:
         "ablation": ("Table 2: no diffusion, joint body-hand, one step without distillation, REWIND, multi-step",
                      "The paper's Table 2 rows, none of them using a prior: plain regression, one model for all "
                      "56 keypoints, a one-step model trained without a teacher, the distilled student and its "
-                     "10-step teacher.", "test"),
+                     "10-step teacher; beside them, the hand model trained without the upper body (Sep. "
+                     "Body-Hand: 10 steps, distilled, and sampled in one step), the teacher sampled in one step, "
+                     "and the one-step cascade (`rewind track --model onestep`).", "test"),
         "exemplars": ("the supplement's exemplar count: 5, 10 and 25 ground-truth exemplars",
                       "The distilled student with 5, 10 and 25 exemplars drawn from each clip's exemplar pool "
                       "(poses of reserved clips of the identity: the dataset needs exemplar pools), beside no "
@@ -75,7 +77,8 @@ def add_parser(sub) -> None:
 
     speed = which.add_parser(
         "speed", help="per-frame streaming latency and offline throughput on this machine",
-        description=("The cascade's streaming latency per frame (student and teacher) and, end to end, a stereo "
+        description=("The cascade's streaming latency per frame (student, onestep and teacher) and, end to end, a "
+                     "stereo "
                      "clip streamed frame by frame from its videos: decoding both frames, preparing them, the "
                      "heatmap network on both views, reading keypoints off the heatmaps, and the student "
                      "cascade, each stage's milliseconds."))
@@ -95,17 +98,27 @@ def _load(directory: Path, name: str):
     return load_checkpoint(path) if path.is_file() else (None, None)
 
 
-def _cascade(directory: Path, body_name: str, hand_name: str | None, hand_required: bool = False, **kw):
-    """A Method of the body checkpoint `body_name` cascaded with `hand_name`; the body alone
-    when that hand model is missing (its row's hand metrics are then n/a), unless the row is
-    about the hand model (`hand_required`); None when a needed checkpoint is missing."""
+def _cascade(directory: Path, body_name: str, hand_name: str | None, hand_required: bool = False,
+             steps: int | None = None, **kw):
+    """A Method of the body checkpoint `body_name` cascaded with `hand_name`, each sampled in
+    the steps its file records or in `steps`; the body alone when that hand model is missing
+    (its row's hand metrics are then n/a), unless the row is about the hand model
+    (`hand_required`); None when a needed checkpoint is missing."""
     from tracker.evaluation import Method
 
     body, info = _load(directory, body_name)
     hand, hinfo = _load(directory, hand_name) if hand_name else (None, None)
     if body is None or (hand_required and hand is None):
         return None
-    return Method(body_name, body, hand, info.get("sample_steps", 10), (hinfo or {}).get("sample_steps", 10), **kw)
+    return Method(body_name, body, hand, steps or info.get("sample_steps", 10),
+                  steps or (hinfo or {}).get("sample_steps", 10), **kw)
+
+
+def _one_step(directory: Path, **kw):
+    """The shipped `onestep` cascade (tracker.pipeline.ONE_STEP_MODELS, one step each)."""
+    from tracker.pipeline import ONE_STEP_MODELS
+
+    return _cascade(directory, *ONE_STEP_MODELS, steps=1, **kw)
 
 
 def _mean_pose_method(data: Path):
@@ -117,34 +130,46 @@ def _mean_pose_method(data: Path):
 
 def _prior_rows(directory: Path, body: str, hand: str, enrolled: bool, **kw):
     """The identity-prior rows of one model family: + Height / + Shape / + Bone lengths (the
-    checkpoints `body`-height, -shape, -bones) and + Exemplar / + Exemplar-dagger (`body`
-    itself, when its prior is the exemplars). `enrolled`: the + Exemplar row from the split's
-    enrolled exemplars, else from noisy true ones."""
+    checkpoints `body`-height, -shape, -bones), then its exemplar rows."""
     rows = [(label, _cascade(directory, f"{body}-{prior}", hand, use_prior=True, **kw))
             for prior, label in (("height", "+ Height"), ("shape", "+ Shape"), ("bones", "+ Bone lengths"))]
+    return rows + _exemplar_prior_rows(directory, body, hand, enrolled, **kw)
+
+
+def _exemplar_prior_rows(directory: Path, body: str, hand: str, enrolled: bool, **kw):
+    """+ Exemplar / + Exemplar-dagger (`body` itself, when its prior is the exemplars).
+    `enrolled`: the + Exemplar row from the split's enrolled exemplars, else from noisy true
+    ones."""
     model, _ = _load(directory, body)
     exemplar = model is not None and model.config.prior == "exemplar"
     if enrolled:
-        rows.append(("+ Exemplar (enrolled from photos)",
-                     _cascade(directory, body, hand, use_prior=True, exemplars="enrolled", **kw) if exemplar else None))
+        rows = [("+ Exemplar (enrolled from photos)",
+                 _cascade(directory, body, hand, use_prior=True, exemplars="enrolled", **kw) if exemplar else None)]
     else:
-        rows.append((f"+ Exemplar (ground truth + {100 * EXEMPLAR_NOISE_M:.0f} cm noise)",
-                     _cascade(directory, body, hand, use_prior=True, exemplar_noise_m=EXEMPLAR_NOISE_M, **kw)
-                     if exemplar else None))
+        rows = [(f"+ Exemplar (ground truth + {100 * EXEMPLAR_NOISE_M:.0f} cm noise)",
+                 _cascade(directory, body, hand, use_prior=True, exemplar_noise_m=EXEMPLAR_NOISE_M, **kw)
+                 if exemplar else None)]
     rows.append(("+ Exemplar-dagger (ground truth)",
                  _cascade(directory, body, hand, use_prior=True, **kw) if exemplar else None))
     return rows
 
 
+ONE_STEP_LABEL = "REWIND one-step (teacher networks at k = K, Sep. Body-Hand hands)"
+
+
 def _table1_rows(directory: Path, enrolled: bool = False):
     """(label, Method or None when its checkpoints are missing)."""
     from tracker.evaluation import Method
+    from tracker.pipeline import ONE_STEP_MODELS
 
     return [("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
             ("Per-frame regression", _cascade(directory, "perframe-joint", None, deterministic=True)),
             ("REWIND (one-step student)", _cascade(directory, "body-student", "hand-student")),
             ("REWIND teacher (10 steps)", _cascade(directory, "body-teacher", "hand-teacher")),
-            *_prior_rows(directory, "body-student", "hand-student", enrolled)]
+            *_prior_rows(directory, "body-student", "hand-student", enrolled),
+            (ONE_STEP_LABEL, _one_step(directory)),
+            *((f"{ONE_STEP_LABEL} {label}", method) for label, method in
+              _exemplar_prior_rows(directory, *ONE_STEP_MODELS, enrolled, steps=1))]
 
 
 def _regression_prior_rows(directory: Path, enrolled: bool = False):
@@ -161,13 +186,18 @@ def _ablation_rows(directory: Path):
              _cascade(directory, "body-student", "hand-separate", hand_required=True)),
             ("Sep. Body-Hand (hands without the upper body, distilled one-step student)",
              _cascade(directory, "body-student", "hand-student-separate", hand_required=True)),
+            ("Sep. Body-Hand (hands without the upper body, 10-step teacher sampled in one step)",
+             _cascade(directory, "body-student", "hand-separate", hand_required=True, steps=1)),
             ("No Diffusion Distill. (one step, no teacher)", _cascade(directory, "body-onestep", "hand-onestep")),
             ("REWIND (distilled one-step student)", _cascade(directory, "body-student", "hand-student")),
             ("REWIND, hand student trained on noisy upper bodies",
              _cascade(directory, "body-student", "hand-student-noisy-upper", hand_required=True)),
             ("REWIND, hand student trained on the true upper body (the paper)",
              _cascade(directory, "body-student", "hand-student-true-upper", hand_required=True)),
-            ("Multi-Step (10-step teacher)", _cascade(directory, "body-teacher", "hand-teacher"))]
+            ("Multi-Step (10-step teacher)", _cascade(directory, "body-teacher", "hand-teacher")),
+            ("One step of the 10-step teacher (k = K, no distillation)",
+             _cascade(directory, "body-teacher", "hand-teacher", steps=1)),
+            (ONE_STEP_LABEL, _one_step(directory))]
 
 
 EXEMPLAR_COUNTS = (5, 10, 25)
@@ -303,8 +333,10 @@ def run_speed(args: argparse.Namespace) -> int:
     rig = default_rig()
     detections, poses = synthetic_stream(args.frames)
     results = {}
-    for name in ("student", "teacher"):
-        method = _cascade(directory, f"body-{name}", f"hand-{name}", hand_required=True)
+    cascades = {"student": _cascade(directory, "body-student", "hand-student", hand_required=True),
+                "onestep": _one_step(directory, hand_required=True),
+                "teacher": _cascade(directory, "body-teacher", "hand-teacher", hand_required=True)}
+    for name, method in cascades.items():
         if method is None:
             results[name] = {"missing": "no checkpoint"}
             continue
@@ -319,9 +351,10 @@ def run_speed(args: argparse.Namespace) -> int:
                          "offline_frames_per_s": round(args.frames / offline, 1),
                          "sample_steps": method.body_steps}
         print(f"{name}: {results[name]}")
-    if "streaming_ms_per_frame_median" in results.get("student", {}) and "streaming_ms_per_frame_median" in results.get("teacher", {}):
-        results["teacher_over_student_latency"] = round(
-            results["teacher"]["streaming_ms_per_frame_median"] / results["student"]["streaming_ms_per_frame_median"], 2)
+    median = {name: r["streaming_ms_per_frame_median"] for name, r in results.items() if "missing" not in r}
+    for name in ("onestep", "teacher"):
+        if name in median and "student" in median:
+            results[f"{name}_over_student_latency"] = round(median[name] / median["student"], 2)
     results["end_to_end"] = _end_to_end(args.clip, directory) if Path(args.clip).is_dir() else {"missing": args.clip}
     report = {"command": f"rewind benchmark speed --checkpoints {_shown(str(directory))} --frames {args.frames} "
                          f"--clip {args.clip}",

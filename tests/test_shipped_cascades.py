@@ -23,6 +23,19 @@ def test_tracking_given_keypoints_takes_the_student_trained_on_real_motion():
         SHIPPED / "body-teacher.pt", SHIPPED / "hand-teacher.pt")
 
 
+def test_the_onestep_cascade_samples_the_teacher_body_and_the_hands_without_upper_body_once():
+    from tracker.pipeline import shipped_cascade
+
+    assert shipped_checkpoints("onestep", "exemplar", "images") == (
+        SHIPPED / "body-teacher.pt", SHIPPED / "hand-separate.pt")
+    onestep = shipped_cascade("onestep", "none")
+    assert (onestep.body_steps, onestep.hand_steps) == (1, 1) and not onestep.hand.config.upper_condition
+    # the teacher's own cascade still takes the steps its files record
+    assert shipped_cascade("teacher").body_steps == 10
+    with pytest.raises(ModelError, match="takes the exemplar prior or none, not height"):
+        shipped_checkpoints("onestep", "height")
+
+
 @pytest.mark.parametrize("prior", ["height", "shape", "bones"])
 def test_the_scalar_priors_take_their_models_trained_on_synthetic_motion(prior):
     assert shipped_checkpoints("student", prior, "images") == (

@@ -131,6 +131,24 @@ def test_the_benchmarks_write_their_tables_with_the_command(workspace):
     assert json.loads(speed.read_text())["student"]["streaming_ms_per_frame_median"] > 0
 
 
+def test_the_one_step_rows_sample_the_teachers_networks_once(workspace):
+    import shutil
+
+    from cli.benchmark_cmd import ONE_STEP_LABEL
+
+    checkpoints = _student_checkpoints(workspace, "one-step-checkpoints")
+    for name in ("body-teacher", "hand-teacher", "hand-separate"):  # 10-step diffusion models
+        shutil.copy(checkpoints / f"{name.split('-')[0]}-student.pt", checkpoints / f"{name}.pt")
+    prefix = workspace / "one-step-ablation"
+    argv = ["benchmark", "ablation", "--data", str(workspace / "data"), "--checkpoints", str(checkpoints),
+            "--split", "val", "--seeds", "1", "--out", str(prefix)]
+    assert rewind_main(argv) == 0
+    rows = {r["method"]: r for r in json.loads(prefix.with_suffix(".json").read_text())["rows"]}
+    ten, one = rows["Multi-Step (10-step teacher)"], rows["One step of the 10-step teacher (k = K, no distillation)"]
+    assert one["mpjpe_body"] != pytest.approx(ten["mpjpe_body"], abs=1e-3)
+    assert rows[ONE_STEP_LABEL]["mpjpe_body"] == pytest.approx(one["mpjpe_body"], abs=0.01)
+
+
 def test_the_length_table_puts_the_mean_pose_beside_the_student_tracked_whole_and_in_pieces(workspace):
     checkpoints = _student_checkpoints(workspace, "length-checkpoints")
     prefix = workspace / "length"

@@ -2,7 +2,12 @@
 and the benchmarks share.
 
 `student` and `teacher` are the shipped cascades: a body model of the chosen prior (the
-exemplar model also runs without one) and a hand model. Without a prior or with the
+exemplar model also runs without one) and a hand model. `onestep` is the teacher's body
+network and the hand network trained without the upper body (the Sep. Body-Hand row), each
+sampled in a single step from pure noise (k = K): their estimate of the clean motion,
+with no distillation. On real motion it is more accurate than both the distilled student
+and the 10-step teacher, and faster than the student
+(benchmarks/results/real-motion/table1-test.md). Without a prior or with the
 exemplars they are the models trained on real motion capture
 (`tracker/checkpoints/real-motion/`, scripts/train_real_motion.sh), and the student
 tracking from images is the pair fine-tuned on the image front-end's detections; the
@@ -33,7 +38,8 @@ SYNTHETIC = Path(__file__).resolve().parent / "checkpoints"
 SHIPPED = SYNTHETIC / "real-motion"
 MEAN_POSE = SHIPPED / "mean-pose.json"
 BASELINES = ("triangulate", "mean-pose")  # no network
-MODELS = ("student", "teacher", "perframe", *BASELINES)
+MODELS = ("student", "onestep", "teacher", "perframe", *BASELINES)
+ONE_STEP_MODELS = ("body-teacher", "hand-separate")  # what `onestep` samples in one step
 INPUTS = ("images", "keypoints")
 
 
@@ -79,12 +85,13 @@ class Baseline:
 
 
 @lru_cache(maxsize=16)
-def load_cascade(body_path: Path, hand_path: Path | None) -> Cascade:
-    """The models of two checkpoint files (loaded once per process)."""
+def load_cascade(body_path: Path, hand_path: Path | None, steps: int | None = None) -> Cascade:
+    """The models of two checkpoint files (loaded once per process), each sampled in the
+    steps its file records, or in `steps`."""
     body, info = load_checkpoint(body_path)
     hand, hand_info = load_checkpoint(hand_path) if hand_path else (None, {})
-    return Cascade(body.eval(), hand.eval() if hand else None, info.get("sample_steps", 10),
-                   hand_info.get("sample_steps", 10))
+    return Cascade(body.eval(), hand.eval() if hand else None, steps or info.get("sample_steps", 10),
+                   steps or hand_info.get("sample_steps", 10))
 
 
 def shipped_checkpoints(model: str = "student", prior: str | None = None,
@@ -103,6 +110,11 @@ def shipped_checkpoints(model: str = "student", prior: str | None = None,
         if prior not in (None, "none"):
             raise ModelError("the per-frame baseline takes no identity prior")
         directory, names = SHIPPED, ("perframe-joint", None)
+    elif model == "onestep":
+        if prior in ("height", "shape", "bones"):
+            raise ModelError(f"the onestep model takes the exemplar prior or none, not {prior} (the height, shape "
+                             "and bone-length priors have student and teacher models)")
+        directory, names = SHIPPED, ONE_STEP_MODELS
     elif prior in ("height", "shape", "bones"):
         directory, names = SYNTHETIC, (f"body-{model}-{prior}", f"hand-{model}")
     elif model == "student" and inputs == "images":
@@ -123,7 +135,7 @@ def shipped_cascade(model: str = "student", prior: str | None = None,
     `model` names."""
     paths = shipped_checkpoints(model, prior, inputs)
     if paths is not None:
-        return load_cascade(*paths)
+        return load_cascade(*paths, 1 if model == "onestep" else None)
     if prior not in (None, "none"):
         raise ModelError(f"the {model} baseline takes no identity prior")
     if model == "triangulate":
