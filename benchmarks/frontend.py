@@ -134,7 +134,7 @@ def simulated_detections(data: Path, split: str, max_clips: int | None) -> np.nd
 def main(argv: list[str] | None = None) -> int:
     import torch
 
-    from cli.benchmark_cmd import COLUMNS, _cascade
+    from cli.benchmark_cmd import COLUMNS, _cascade, _one_step
     from tracker.evaluation import Method, evaluate
     from tracker.frontend import SHIPPED
 
@@ -170,6 +170,7 @@ def main(argv: list[str] | None = None) -> int:
          _cascade(checkpoints, "body-student-images", images_hand), images),
         (f"REWIND student fine-tuned for the front-end (body-student-images, {images_hand}), "
          "from simulated keypoints", _cascade(checkpoints, "body-student-images", images_hand), None),
+        ("REWIND one-step (body-teacher, hand-separate, one step each), from images", _one_step(checkpoints), images),
     ):
         if method is None:
             rows.append({"method": label, "missing": "no checkpoint"})

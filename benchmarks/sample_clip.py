@@ -1,7 +1,7 @@
 """What the README's main command prints, and how it moves with the model, the prior
 and the seed: `enroll` of samples/photos, then `rewind track samples/clip` with the
-student and the teacher with that profile (its exemplars, or for the student also its
-height) and without, the student with the clip's own identity (its true exemplars), and
+student, the one-step cascade and the teacher with that profile (its exemplars, or for
+the student also its height) and without, the student with the clip's own identity (its true exemplars), and
 the mean-pose baseline (it ignores the cameras), over 5 diffusion seeds, each scored as
 `rewind evaluate` scores it against samples/clip/gt.json.
 
@@ -48,6 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         for model, prior, who in (("student", "exemplar", profile), ("student", "none", []),
                                   ("student", "true exemplars", truth),
                                   ("student", "height", [*profile, "--prior", "height"]),
+                                  ("onestep", "exemplar", profile), ("onestep", "none", []),
                                   ("teacher", "exemplar", profile), ("teacher", "none", []),
                                   ("mean-pose", "none", [])):
             runs = []
