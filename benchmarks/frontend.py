@@ -170,6 +170,8 @@ def main(argv: list[str] | None = None) -> int:
          _cascade(checkpoints, "body-student-images", images_hand), images),
         (f"REWIND student fine-tuned for the front-end (body-student-images, {images_hand}), "
          "from simulated keypoints", _cascade(checkpoints, "body-student-images", images_hand), None),
+        ("REWIND one-step (body-teacher, hand-separate, one step each), from simulated keypoints",
+         _one_step(checkpoints), None),
         ("REWIND one-step (body-teacher, hand-separate, one step each), from images", _one_step(checkpoints), images),
     ):
         if method is None:

@@ -78,8 +78,7 @@ def add_parser(sub) -> None:
     speed = which.add_parser(
         "speed", help="per-frame streaming latency and offline throughput on this machine",
         description=("The cascade's streaming latency per frame (student, onestep and teacher) and, end to end, a "
-                     "stereo "
-                     "clip streamed frame by frame from its videos: decoding both frames, preparing them, the "
+                     "stereo clip streamed frame by frame from its videos: decoding both frames, preparing them, the "
                      "heatmap network on both views, reading keypoints off the heatmaps, and the student "
                      "cascade, each stage's milliseconds."))
     speed.add_argument("--checkpoints", metavar="DIR",
