@@ -9,6 +9,7 @@ import pytest
 from body import skeleton
 from body.keypoint_file import load_keypoints
 from cli.main import main as rewind_main
+from tracker.pipeline import MODELS
 
 SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "clip"
 CHECKPOINTS = Path(__file__).resolve().parents[1] / "tracker" / "checkpoints" / "real-motion"
@@ -54,7 +55,7 @@ def test_a_prior_with_no_profile_to_condition_on_is_refused(tmp_path, capsys):
 def test_a_shipped_checkpoint_named_as_a_model_gets_the_name_to_use(tmp_path, capsys, name, hint):
     assert _track(tmp_path, "--model", name) == 2
     err = capsys.readouterr().err
-    assert "student, teacher, perframe, triangulate" in err and err.rstrip().endswith(hint)
+    assert f"name a shipped model: {', '.join(MODELS)})" in err and err.rstrip().endswith(hint)
 
 
 def test_a_hand_model_beside_a_shipped_cascade_is_refused(tmp_path, capsys):
