@@ -102,6 +102,17 @@ def test_the_mean_pose_baseline_tracks_and_refuses_an_identity(server, clip):
     assert r.json()["detail"] == "model mean-pose takes no identity prior: leave out identity_id"
 
 
+def test_the_one_step_cascade_tracks_and_refuses_the_scalar_priors(server, enrolment_photos, clip):
+    url, _ = server
+    r = httpx.post(f"{url}/track", files=_clip_files(clip), data={"model": "onestep"}, timeout=60)
+    assert r.status_code == 200, r.text
+    assert r.json()["model"] == "onestep" and np.array(r.json()["keypoints"]).shape == (30, 56, 3)
+    profile = _enrol(url, enrolment_photos).json()["id"]
+    r = httpx.post(f"{url}/track", files=_clip_files(clip), timeout=60,
+                   data={"model": "onestep", "identity_id": profile, "prior": "height"})
+    assert r.status_code == 422 and "the onestep model takes the exemplar prior or none" in r.json()["detail"]
+
+
 @contextmanager
 def _stream(url, clip, count=10, **hello):
     """A stream opened with `hello` and sent the clip's first `count` frames: its ready
