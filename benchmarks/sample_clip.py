@@ -1,9 +1,9 @@
 """What the README's main command prints, and how it moves with the model, the prior
 and the seed: `enroll` of samples/photos, then `rewind track samples/clip` with the
 student, the one-step cascade and the teacher with that profile (its exemplars, or for
-the student also its height) and without, the student with the clip's own identity (its true exemplars), and
-the mean-pose baseline (it ignores the cameras), over 5 diffusion seeds, each scored as
-`rewind evaluate` scores it against samples/clip/gt.json.
+the student also its height) and without, the student with the clip's own identity (its
+true exemplars), and the mean-pose baseline (it ignores the cameras), over 5 diffusion
+seeds, each scored as `rewind evaluate` scores it against samples/clip/gt.json.
 
     python -m benchmarks.sample_clip [--seeds 5]
 """

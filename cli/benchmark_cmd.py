@@ -115,9 +115,9 @@ def _cascade(directory: Path, body_name: str, hand_name: str | None, hand_requir
 
 def _one_step(directory: Path, **kw):
     """The shipped `onestep` cascade (tracker.pipeline.ONE_STEP_MODELS, one step each)."""
-    from tracker.pipeline import ONE_STEP_MODELS
+    from tracker.pipeline import MODEL_STEPS, ONE_STEP_MODELS
 
-    return _cascade(directory, *ONE_STEP_MODELS, steps=1, **kw)
+    return _cascade(directory, *ONE_STEP_MODELS, steps=MODEL_STEPS["onestep"], **kw)
 
 
 def _mean_pose_method(data: Path):
@@ -159,7 +159,7 @@ ONE_STEP_LABEL = "REWIND one-step (teacher networks at k = K, Sep. Body-Hand han
 def _table1_rows(directory: Path, enrolled: bool = False):
     """(label, Method or None when its checkpoints are missing)."""
     from tracker.evaluation import Method
-    from tracker.pipeline import ONE_STEP_MODELS
+    from tracker.pipeline import MODEL_STEPS, ONE_STEP_MODELS
 
     return [("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
             ("Per-frame regression", _cascade(directory, "perframe-joint", None, deterministic=True)),
@@ -168,7 +168,7 @@ def _table1_rows(directory: Path, enrolled: bool = False):
             *_prior_rows(directory, "body-student", "hand-student", enrolled),
             (ONE_STEP_LABEL, _one_step(directory)),
             *((f"{ONE_STEP_LABEL} {label}", method) for label, method in
-              _exemplar_prior_rows(directory, *ONE_STEP_MODELS, enrolled, steps=1))]
+              _exemplar_prior_rows(directory, *ONE_STEP_MODELS, enrolled, steps=MODEL_STEPS["onestep"]))]
 
 
 def _regression_prior_rows(directory: Path, enrolled: bool = False):

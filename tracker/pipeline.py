@@ -40,6 +40,7 @@ MEAN_POSE = SHIPPED / "mean-pose.json"
 BASELINES = ("triangulate", "mean-pose")  # no network
 MODELS = ("student", "onestep", "teacher", "perframe", *BASELINES)
 ONE_STEP_MODELS = ("body-teacher", "hand-separate")  # what `onestep` samples in one step
+MODEL_STEPS = {"onestep": 1}  # sampling steps of a shipped model in place of its files' own
 INPUTS = ("images", "keypoints")
 
 
@@ -135,7 +136,7 @@ def shipped_cascade(model: str = "student", prior: str | None = None,
     `model` names."""
     paths = shipped_checkpoints(model, prior, inputs)
     if paths is not None:
-        return load_cascade(*paths, 1 if model == "onestep" else None)
+        return load_cascade(*paths, MODEL_STEPS.get(model))
     if prior not in (None, "none"):
         raise ModelError(f"the {model} baseline takes no identity prior")
     if model == "triangulate":
