@@ -5,8 +5,9 @@ Protocol (JSON text messages):
     client -> {"rig": <rewind.rig/1>, "identity_id": optional, "prior": optional,
                "model": "student" (default) | "onestep" | "teacher" | "perframe", "seed": 0,
                "input": "keypoints" (default) | "images": the 2D keypoints sent are the
-               toolkit's image front-end's (then the student is the pair fine-tuned on
-               its detections, as `POST /track` tracking images runs),
+               toolkit's image front-end's (then the student and onestep models are
+               the pairs fine-tuned on its detections, as `POST /track` tracking images
+               runs),
                "api_key": when the server has keys and no X-API-Key header was sent}
     server -> {"ready": true, "model": ..., "prior": ..., "input": ...}
     client -> {"keypoints2d": [2 x 56 x [u, v, confidence]], "camera_poses": [2 x 4x4]}

@@ -137,6 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     from cli.benchmark_cmd import COLUMNS, _cascade, _one_step
     from tracker.evaluation import Method, evaluate
     from tracker.frontend import SHIPPED
+    from tracker.pipeline import IMAGES_MODELS, MODEL_STEPS
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", default="data/synthetic")
@@ -160,6 +161,8 @@ def main(argv: list[str] | None = None) -> int:
     images = list(found["detections"])
     # a hand student of its own for the front-end where one is shipped, else the cascade's
     images_hand = "hand-student-images" if (checkpoints / "hand-student-images.pt").is_file() else "hand-student"
+    one_step = IMAGES_MODELS["onestep"]
+    fine_tuned_one_step = _cascade(checkpoints, *one_step, steps=MODEL_STEPS["onestep"])
     rows = []
     for label, method, detections in (
         ("Triangulation, from simulated keypoints", Method("triangulate", deterministic=True), None),
@@ -173,6 +176,10 @@ def main(argv: list[str] | None = None) -> int:
         ("REWIND one-step (body-teacher, hand-separate, one step each), from simulated keypoints",
          _one_step(checkpoints), None),
         ("REWIND one-step (body-teacher, hand-separate, one step each), from images", _one_step(checkpoints), images),
+        (f"REWIND one-step fine-tuned for the front-end ({', '.join(one_step)}, one step each), from images",
+         fine_tuned_one_step, images),
+        (f"REWIND one-step fine-tuned for the front-end ({', '.join(one_step)}, one step each), "
+         "from simulated keypoints", fine_tuned_one_step, None),
     ):
         if method is None:
             rows.append({"method": label, "missing": "no checkpoint"})

@@ -151,7 +151,7 @@ def add_parser(sub) -> None:
                             "student tracking images is the pair fine-tuned on the image front-end's detections), "
                             "onestep (the teacher's body network and the hand network trained without the upper "
                             "body, each sampled in one step: the most accurate on real motion, exemplar prior or "
-                            "none), perframe, triangulate or mean-pose (the baselines), or a run folder / .pt file "
+                            "none; from images its pair fine-tuned on the front-end's detections), perframe, triangulate or mean-pose (the baselines), or a run folder / .pt file "
                             "of a body model with --hand-model (default: student)")
     track.add_argument("--hand-model", metavar="MODEL.pt",
                        help="the hand model to cascade after a body model given as a path (the shipped ones "
@@ -265,23 +265,29 @@ def _model_file(path: str, flag: str = "--model") -> Path:
 
 
 def _shipped_hint(name: str) -> str:
-    """How to ask for a shipped checkpoint named without its path, e.g. `body-student`."""
-    from tracker.pipeline import SHIPPED, SYNTHETIC
+    """How to ask for a shipped checkpoint named without its path, e.g. `body-student`: the
+    flags of the first shipped model whose body network it is (the models that sample their
+    files in other steps than the files record, like onestep, last)."""
+    from itertools import product
+
+    from tracker.pipeline import MODEL_STEPS, MODELS, SHIPPED, SYNTHETIC, ModelError, shipped_checkpoints
 
     stem = Path(name).name.removesuffix(".pt")
     directory = next((d for d in (SHIPPED, SYNTHETIC) if (d / f"{stem}.pt").is_file()), None)
     if directory is None:
         return ""
-    part, _, rest = stem.partition("-")
-    size, _, variant = rest.partition("-")
-    cascades = ("", "images") if directory == SHIPPED else ("height", "shape", "bones")
-    if part == "body" and size in ("student", "teacher") and variant in cascades:
-        how = {"": "", "images": " --input images"}.get(variant, f" --prior {variant}")
-        return f"; {stem} is the body model of a shipped cascade: --model {size}{how}"
-    if stem == "perframe-joint" and directory == SHIPPED:
-        return "; that is the shipped per-frame baseline: --model perframe"
-    if part == "hand":
+    if stem.startswith("hand-"):
         return f"; {stem} is a hand model: --hand-model {directory / stem}.pt after a body --model"
+    models = sorted(MODELS, key=lambda m: m in MODEL_STEPS)
+    for model, inputs, prior in product(models, ("keypoints", "images"), (None, "height", "shape", "bones")):
+        try:
+            paths = shipped_checkpoints(model, prior, inputs)
+        except ModelError:
+            continue
+        if paths is not None and paths[0] == directory / f"{stem}.pt":
+            flags = f"--model {model}" + (" --input images" if inputs == "images" else "") + (
+                f" --prior {prior}" if prior else "")
+            return f"; {stem} is what {flags} runs"
     return f"; give the shipped checkpoint by its path: {directory / stem}.pt"
 
 

@@ -102,6 +102,8 @@ def add_parser(sub) -> None:
     detect.add_argument("--data", required=True, metavar="DIR", help="benchmark dataset (`rewind synth dataset`)")
     detect.add_argument("--split", required=True, help="split to copy, e.g. train or val")
     detect.add_argument("--every", type=int, default=1, metavar="N", help="keep every N-th clip (default 1: all)")
+    detect.add_argument("--shards", type=int, metavar="K",
+                        help="only the split's first K shards (default: all): a smaller set in less time")
     detect.add_argument("--out", required=True, metavar="DIR", help="dataset to write (or finish)")
     detect.add_argument("--workers", type=int, default=1, metavar="N",
                         help="shards rendered at once, one process and one thread each (default 1)")
@@ -223,7 +225,7 @@ def run_detect_split(args: argparse.Namespace) -> int:
         raise CommandError(f"--model {args.model}: no such file")
     try:
         summary = build_detected_split(args.data, args.out, args.split, args.model, args.every,
-                                       workers=args.workers, progress=not args.json)
+                                       workers=args.workers, progress=not args.json, shards=args.shards)
     except ValueError as e:
         raise CommandError(str(e)) from None
     if args.json:

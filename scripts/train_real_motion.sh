@@ -144,6 +144,22 @@ if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "hand-student-images" == $ONLY ) ]]; th
   rewind predict-upper --body "$SHIP/body-student-images.pt" --data "$DETECTED" --splits train,val
 fi
 THREADS=1 run hand-student-images 1500 0.5 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 2.5e-4 --init "$SHIP/hand-student.pt" --data "$DETECTED" --upper-from predicted
+# The one-step model's pair fine-tuned the same way, from the shipped body teacher and
+# hand-separate at half their learning rate, on both cores. Their detections are those of
+# the first SHARDS_PART of the 30 training shards (every 2nd clip, as above) and every
+# validation clip, in a folder of their own: the whole split took 3 minutes a shard on the
+# day they ran, more than the session had. 5,000 body steps planned in 0.5 h, from 0.135 s
+# per step measured alone on a fast day, with a margin. The hand: 1,000 steps planned in
+# 0.2 h from 0.27 s, replanned at step 1,000 to 4,000 steps in 0.4 h (0.31 s per step
+# measured), its validation MPJPE still falling 11% per 500 steps.
+DETECTED_PART=${DETECTED_PART:-data/real-motion-detected-2-part}
+SHARDS_PART=12
+if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "detect-split-part" == $ONLY ) ]]; then
+  rewind vision detect-split --model vision/checkpoints/ego.pt --data "$DATA" --split train --every 2 --shards "$SHARDS_PART" --workers 2 --out "$DETECTED_PART"
+  rewind vision detect-split --model vision/checkpoints/ego.pt --data "$DATA" --split val --out "$DETECTED_PART"
+fi
+run body-teacher-images 5000 0.5 train --part body --size teacher --prior exemplar --prior-dropout 0.3 --lr 5e-4 --init "$SHIP/body-teacher.pt" --data "$DETECTED_PART"
+run hand-separate-images 4000 0.4 train --part hand --size teacher --no-upper-body --lr 5e-4 --init "$SHIP/hand-separate.pt" --data "$DETECTED_PART"
 # The baseline that ignores the cameras: the training split's mean pose in the device's
 # frame, which `rewind track --model mean-pose` places at every frame's device pose (no
 # training: a few seconds).

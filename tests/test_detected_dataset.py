@@ -82,6 +82,14 @@ def test_worker_processes_write_what_one_process_writes(source, detected, tmp_pa
     np.testing.assert_allclose(_stacked(tmp_path / "parallel", "detections"), _stacked(out, "detections"), atol=0.5)
 
 
+def test_shards_keeps_the_split_to_its_first_shards(source, detected, tmp_path):
+    out, _ = detected
+    summary = build_detected_split(source, tmp_path / "first", "train", EGO, every=2, progress=False, shards=1)
+    assert summary["clips"] == 1 and summary["shards"] == 1 and summary["detections"]["shards"] == 1
+    assert [s.name for s in (tmp_path / "first" / "train").glob("shard-*")] == ["shard-00000"]
+    np.testing.assert_array_equal(_stacked(tmp_path / "first", "clip_seed"), _stacked(out, "clip_seed")[:1])
+
+
 def test_the_copy_may_not_overwrite_its_source(source):
     with pytest.raises(ValueError, match="must not overwrite"):
         build_detected_split(source, source, "train", EGO)

@@ -16,6 +16,15 @@ def test_the_student_tracking_images_is_the_pair_fine_tuned_on_the_front_ends_de
         SHIPPED / "body-student-images.pt", SHIPPED / "hand-student-images.pt")
 
 
+def test_the_onestep_cascade_tracking_images_is_its_pair_fine_tuned_on_the_front_ends_detections():
+    from tracker.pipeline import shipped_cascade
+
+    assert shipped_checkpoints("onestep", None, "images") == (
+        SHIPPED / "body-teacher-images.pt", SHIPPED / "hand-separate-images.pt")
+    onestep = shipped_cascade("onestep", "none", "images")
+    assert (onestep.body_steps, onestep.hand_steps) == (1, 1) and not onestep.hand.config.upper_condition
+
+
 def test_tracking_given_keypoints_takes_the_student_trained_on_real_motion():
     assert shipped_checkpoints("student", None, "keypoints") == (
         SHIPPED / "body-student.pt", SHIPPED / "hand-student.pt")
@@ -26,7 +35,7 @@ def test_tracking_given_keypoints_takes_the_student_trained_on_real_motion():
 def test_the_onestep_cascade_samples_the_teacher_body_and_the_hands_without_upper_body_once():
     from tracker.pipeline import shipped_cascade
 
-    assert shipped_checkpoints("onestep", "exemplar", "images") == (
+    assert shipped_checkpoints("onestep", "exemplar", "keypoints") == (
         SHIPPED / "body-teacher.pt", SHIPPED / "hand-separate.pt")
     onestep = shipped_cascade("onestep", "none")
     assert (onestep.body_steps, onestep.hand_steps) == (1, 1) and not onestep.hand.config.upper_condition

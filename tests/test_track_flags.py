@@ -46,16 +46,18 @@ def test_a_prior_with_no_profile_to_condition_on_is_refused(tmp_path, capsys):
 
 
 @pytest.mark.parametrize("name, hint", [
-    ("body-student", "--model student"),
-    ("body-student-images", "--model student --input images"),
-    ("body-teacher-height", "--model teacher --prior height"),
-    ("perframe-joint", "--model perframe"),
-    ("hand-student", "after a body --model"),
+    ("body-student", "body-student is what --model student runs"),
+    ("body-student-images", "body-student-images is what --model student --input images runs"),
+    ("body-teacher", "body-teacher is what --model teacher runs"),
+    ("body-teacher-images", "body-teacher-images is what --model onestep --input images runs"),
+    ("body-teacher-height", "body-teacher-height is what --model teacher --prior height runs"),
+    ("perframe-joint", "perframe-joint is what --model perframe runs"),
+    ("hand-student", "hand-student is a hand model: --hand-model"),
 ])
-def test_a_shipped_checkpoint_named_as_a_model_gets_the_name_to_use(tmp_path, capsys, name, hint):
+def test_a_shipped_checkpoint_named_as_a_model_gets_the_flags_that_run_it(tmp_path, capsys, name, hint):
     assert _track(tmp_path, "--model", name) == 2
     err = capsys.readouterr().err
-    assert f"name a shipped model: {', '.join(MODELS)})" in err and err.rstrip().endswith(hint)
+    assert f"name a shipped model: {', '.join(MODELS)})" in err and hint in err
 
 
 def test_a_hand_model_beside_a_shipped_cascade_is_refused(tmp_path, capsys):

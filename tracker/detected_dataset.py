@@ -78,8 +78,10 @@ def _write_in_worker(split: str, shard: Path, chosen: list[int], final: Path) ->
 
 
 def build_detected_split(data: str | Path, out: str | Path, split: str, frontend_path: str | Path,
-                         every: int = 1, workers: int = 1, progress: bool = True) -> dict:
-    """Write `out/split`: every `every`-th clip of `data/split`, with the front-end's
+                         every: int = 1, workers: int = 1, progress: bool = True,
+                         shards: int | None = None) -> dict:
+    """Write `out/split`: every `every`-th clip of `data/split` (of its first `shards`
+    shards only, when given: a smaller set in less time), with the front-end's
     detections in place of the simulated ones and every other field as stored. One
     output shard per input shard, written whole, so a rerun resumes; `workers` > 1 renders
     that many shards at once, one process and one thread each. The split's identities and
@@ -92,6 +94,8 @@ def build_detected_split(data: str | Path, out: str | Path, split: str, frontend
         raise ValueError(f"every must be >= 1, not {every}")
     if workers < 1:
         raise ValueError(f"workers must be >= 1, not {workers}")
+    if shards is not None and shards < 1:
+        raise ValueError(f"shards must be >= 1, not {shards}")
     if data.resolve() == out.resolve():
         raise ValueError("the detected copy must not overwrite its source dataset")
     summary_in = json.loads((data / "dataset.json").read_text())
@@ -106,6 +110,7 @@ def build_detected_split(data: str | Path, out: str | Path, split: str, frontend
         # a global stride, so that the chosen clips spread over identities and clip seeds
         plan.append((shard, [n for n in range(count) if (offset + n) % every == 0]))
         offset += count
+    plan = plan[:shards]
     clips = sum(len(chosen) for _, chosen in plan)
     todo = [(shard, chosen, folder / shard.name) for shard, chosen in plan
             if chosen and not (folder / shard.name).exists()]
@@ -138,7 +143,8 @@ def build_detected_split(data: str | Path, out: str | Path, split: str, frontend
     summary["splits"][split] = {
         "clips": clips, "frames_per_clip": config.splits[split].clip_frames, "shards": len(plan),
         "detections": {"front_end": str(frontend_path), "front_end_digest": file_digest(Path(frontend_path)),
-                       "source": str(data), "every": every, "code_version": code_version()},
+                       "source": str(data), "every": every, "shards": shards,
+                       "code_version": code_version()},
     }
     summary_path.write_text(json.dumps(summary, indent=1))
     return summary["splits"][split]

@@ -10,7 +10,8 @@ and the 10-step teacher, and faster than the student
 (benchmarks/results/real-motion/table1-test.md). Without a prior or with the
 exemplars they are the models trained on real motion capture
 (`tracker/checkpoints/real-motion/`, scripts/train_real_motion.sh), and the student
-tracking from images is the pair fine-tuned on the image front-end's detections; the
+and one-step models tracking from images are the pairs fine-tuned on the image
+front-end's detections (IMAGES_MODELS); the
 height, shape and bone-length priors have models trained on the synthetic world's motion
 only (`tracker/checkpoints/`, scripts/train_checkpoints.sh), there for comparison.
 `perframe` is the per-frame regression baseline; `triangulate` (stereo triangulation) and
@@ -40,6 +41,9 @@ MEAN_POSE = SHIPPED / "mean-pose.json"
 BASELINES = ("triangulate", "mean-pose")  # no network
 MODELS = ("student", "onestep", "teacher", "perframe", *BASELINES)
 ONE_STEP_MODELS = ("body-teacher", "hand-separate")  # what `onestep` samples in one step
+# the pairs fine-tuned on the image front-end's detections, which track from images
+IMAGES_MODELS = {"student": ("body-student-images", "hand-student-images"),
+                 "onestep": ("body-teacher-images", "hand-separate-images")}
 MODEL_STEPS = {"onestep": 1}  # sampling steps of a shipped model in place of its files' own
 INPUTS = ("images", "keypoints")
 
@@ -115,11 +119,11 @@ def shipped_checkpoints(model: str = "student", prior: str | None = None,
         if prior in ("height", "shape", "bones"):
             raise ModelError(f"the onestep model takes the exemplar prior or none, not {prior} (the height, shape "
                              "and bone-length priors have student and teacher models)")
-        directory, names = SHIPPED, ONE_STEP_MODELS
+        directory, names = SHIPPED, IMAGES_MODELS["onestep"] if inputs == "images" else ONE_STEP_MODELS
     elif prior in ("height", "shape", "bones"):
         directory, names = SYNTHETIC, (f"body-{model}-{prior}", f"hand-{model}")
     elif model == "student" and inputs == "images":
-        directory, names = SHIPPED, ("body-student-images", "hand-student-images")
+        directory, names = SHIPPED, IMAGES_MODELS["student"]
     else:
         directory, names = SHIPPED, (f"body-{model}", f"hand-{model}")
     paths = [None if n is None else directory / f"{n}.pt" for n in names]
