@@ -151,8 +151,9 @@ def add_parser(sub) -> None:
                             "student tracking images is the pair fine-tuned on the image front-end's detections), "
                             "onestep (the teacher's body network and the hand network trained without the upper "
                             "body, each sampled in one step: the most accurate on real motion, exemplar prior or "
-                            "none; from images its pair fine-tuned on the front-end's detections), perframe, triangulate or mean-pose (the baselines), or a run folder / .pt file "
-                            "of a body model with --hand-model (default: student)")
+                            "none; from images its pair fine-tuned on the front-end's detections), perframe, "
+                            "triangulate or mean-pose (the baselines), or a run folder / .pt file of a body model "
+                            "with --hand-model (default: student)")
     track.add_argument("--hand-model", metavar="MODEL.pt",
                        help="the hand model to cascade after a body model given as a path (the shipped ones "
                             "come in pairs); a body model needs one, or --no-hands")

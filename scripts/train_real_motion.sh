@@ -151,7 +151,8 @@ THREADS=1 run hand-student-images 1500 0.5 distill --teacher "$SHIP/hand-teacher
 # day they ran, more than the session had. 5,000 body steps planned in 0.5 h, from 0.135 s
 # per step measured alone on a fast day, with a margin. The hand: 1,000 steps planned in
 # 0.2 h from 0.27 s, replanned at step 1,000 to 4,000 steps in 0.4 h (0.31 s per step
-# measured), its validation MPJPE still falling 11% per 500 steps.
+# measured), its validation MPJPE still falling 11% per 500 steps (the first plan's raised
+# late loss weights had run over its steps 995-1,000 by then).
 DETECTED_PART=${DETECTED_PART:-data/real-motion-detected-2-part}
 SHARDS_PART=12
 if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "detect-split-part" == $ONLY ) ]]; then
