@@ -159,8 +159,10 @@ def main(argv: list[str] | None = None) -> int:
              "simulated": gross_errors(simulated_detections(data, args.split, args.max_clips), found["uv"], visible)}
     torch.set_num_threads(1)
     images = list(found["detections"])
+    images_body, images_hand = IMAGES_MODELS["student"]
     # a hand student of its own for the front-end where one is shipped, else the cascade's
-    images_hand = "hand-student-images" if (checkpoints / "hand-student-images.pt").is_file() else "hand-student"
+    images_hand = images_hand if (checkpoints / f"{images_hand}.pt").is_file() else "hand-student"
+    fine_tuned_student = _cascade(checkpoints, images_body, images_hand)
     one_step = IMAGES_MODELS["onestep"]
     fine_tuned_one_step = _cascade(checkpoints, *one_step, steps=MODEL_STEPS["onestep"])
     rows = []
@@ -169,10 +171,10 @@ def main(argv: list[str] | None = None) -> int:
         ("Triangulation, from images", Method("triangulate", deterministic=True), images),
         ("REWIND student, from simulated keypoints", _cascade(checkpoints, "body-student", "hand-student"), None),
         ("REWIND student, from images", _cascade(checkpoints, "body-student", "hand-student"), images),
-        (f"REWIND student fine-tuned for the front-end (body-student-images, {images_hand}), from images",
-         _cascade(checkpoints, "body-student-images", images_hand), images),
-        (f"REWIND student fine-tuned for the front-end (body-student-images, {images_hand}), "
-         "from simulated keypoints", _cascade(checkpoints, "body-student-images", images_hand), None),
+        (f"REWIND student fine-tuned for the front-end ({images_body}, {images_hand}), from images",
+         fine_tuned_student, images),
+        (f"REWIND student fine-tuned for the front-end ({images_body}, {images_hand}), "
+         "from simulated keypoints", fine_tuned_student, None),
         ("REWIND one-step (body-teacher, hand-separate, one step each), from simulated keypoints",
          _one_step(checkpoints), None),
         ("REWIND one-step (body-teacher, hand-separate, one step each), from images", _one_step(checkpoints), images),
