@@ -134,7 +134,7 @@ def simulated_detections(data: Path, split: str, max_clips: int | None) -> np.nd
 def main(argv: list[str] | None = None) -> int:
     import torch
 
-    from cli.benchmark_cmd import COLUMNS, _cascade, _one_step
+    from cli.benchmark_cmd import COLUMNS, _cascade, _mean_pose_method, _one_step
     from tracker.evaluation import Method, evaluate
     from tracker.frontend import SHIPPED
     from tracker.pipeline import IMAGES_MODELS, MODEL_STEPS
@@ -167,6 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     fine_tuned_one_step = _cascade(checkpoints, *one_step, steps=MODEL_STEPS["onestep"])
     rows = []
     for label, method, detections in (
+        ("Mean pose (ignores the images)", _mean_pose_method(data), None),
         ("Triangulation, from simulated keypoints", Method("triangulate", deterministic=True), None),
         ("Triangulation, from images", Method("triangulate", deterministic=True), images),
         ("REWIND student, from simulated keypoints", _cascade(checkpoints, "body-student", "hand-student"), None),
