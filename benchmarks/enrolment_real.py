@@ -20,8 +20,15 @@ table, none of which fits anything to the photo's keypoints:
 **What the 3D cue is worth (`cue_study`).** The sidecar fit again, with the cue on the 12
 limb joints and the neck moved from the fit's cue (MediaPipe's landmarks; the lifter's with
 `--cue lifter`; their centre and size matched to the truth's, as L_3D does) a share
-`1 - blend` of the way to the true 3D joints: blend 0 fits to the truth, blend 1 to the cue. It shows how the fit's error follows
-the cue's, so what cue the targets need.
+`1 - blend` of the way to the true 3D joints: blend 0 fits to the truth, blend 1 to the cue.
+It shows how the fit's error follows the cue's, so what cue the targets need.
+
+**Whether choosing each limb's depth would do (`flip_oracle`).** A photo leaves the depth
+of each limb segment open, and the cue may have it backwards. Of the cue's 2^8 depth flips
+(upper and lower arm and leg, each side), the one closest to the truth (an oracle), and
+the sidecar fit with it: the most that choosing the limbs' depths (kinematic jumps) could
+give; and whether the fit's terms other than L_3D are lower with it, that is, whether the
+fit could have told.
 
 **2D (COCO).** Body PCK@0.1 (12 limb joints, threshold a share of the person box's
 longer side) of each front-end on the largest annotated person of each photo of
@@ -36,6 +43,7 @@ longer side) of each front-end on the largest annotated person of each photo of
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import pickle
 import statistics
@@ -143,6 +151,46 @@ def cue_study(body, photo, truth: np.ndarray, config: FitConfig) -> dict:
     return out
 
 
+# the limb segments whose depth a single photo leaves open: (proximal keypoint, the
+# keypoints it carries), each reflected in depth about the proximal one by `flip_oracle`
+SEGMENTS = [(f"{s}_{a}", [f"{s}_{k}" for k in rest]) for s in ("left", "right")
+            for a, *rest in (("shoulder", "elbow", "wrist"), ("elbow", "wrist"),
+                             ("hip", "knee", "ankle", "toe"), ("knee", "ankle", "toe"))]
+
+
+def flipped_cue(landmarks: np.ndarray, flips: tuple[int, ...]) -> np.ndarray:
+    """(56, 3) cue, camera axes, with the segments `flips` (1 each to flip, in SEGMENTS'
+    order) reflected in depth about their proximal keypoint: the same image, each limb
+    reaching towards the camera where it reached away."""
+    cue = landmarks.copy()
+    for (proximal, carried), flip in zip(SEGMENTS, flips):
+        if flip:
+            i = [skeleton.INDEX[k] for k in carried]
+            cue[i, 2] -= 2 * (cue[i[0], 2] - cue[skeleton.INDEX[proximal], 2])
+    return cue
+
+
+def _energy_without_cue(losses: dict[str, float]) -> float:
+    return sum(v for k, v in losses.items() if k != "3d")
+
+
+def flip_oracle(body, photo, truth: np.ndarray, config: FitConfig, fit_losses: dict[str, float]) -> dict:
+    """The bound on choosing each limb's depth in the cue: of the 2^8 depth flips of the
+    cue's segments, the one closest to the true 3D joints (an oracle: it reads the truth),
+    its error, and the sidecar fit with it. `lower_energy` says whether the fit's own terms
+    other than L_3D (the image, the regulariser, the posture prior, the height) are lower
+    for it than for the fit with the cue as it is (`fit_losses`): whether the fit could
+    tell the better depths itself."""
+    truth = truth[list(LIMBS)]
+    error, flips = min((pa_mpjpe(flipped_cue(photo.landmarks3d, f)[OURS], truth), f)
+                       for f in itertools.product((0, 1), repeat=len(SEGMENTS)))
+    fit = fit_photos(body, [replace(photo, landmarks3d=flipped_cue(photo.landmarks3d, flips))], HEIGHT_M,
+                     config=config, progress=False)
+    return {"flipped": [SEGMENTS[k][0] for k, f in enumerate(flips) if f], "cue": error,
+            "fit": pa_mpjpe(fit.keypoints[0].numpy()[OURS], truth),
+            "lower_energy": _energy_without_cue(fit.losses) < _energy_without_cue(fit_losses)}
+
+
 def _cue_error(landmarks: np.ndarray | None, truth: np.ndarray) -> float | None:
     """PA-MPJPE of a 3D cue alone on the 12 limb joints; None where there is none."""
     return None if landmarks is None else pa_mpjpe(landmarks[OURS], truth)
@@ -173,6 +221,7 @@ def mpi(body, folder: Path, config: FitConfig, cue: str) -> dict:
                 photo = result.photos[0]
                 if mode == "sidecar" and photo.landmarks3d is not None:
                     row["cue_study"] = cue_study(body, photo, item["joints"], config)
+                    row["flip_oracle"] = flip_oracle(body, photo, item["joints"], config, result.fit.losses)
                 # the lifter on the keypoints the fit had (those of the sidecar or the front-end)
                 lifted = _cue_error(lift(photo.keypoints, photo.focal_px, photo.width, photo.height), truth)
                 if lifted is not None:
@@ -192,8 +241,12 @@ def mpi(body, folder: Path, config: FitConfig, cue: str) -> dict:
     studied = [r["cue_study"] for r in rows if "cue_study" in r]
     study = {blend: {k: round(statistics.mean(s[blend][k] for s in studied), 1) for k in ("cue", "fit")}
              for blend in studied[0]} if studied else {}
+    oracles = [r["flip_oracle"] for r in rows if "flip_oracle" in r]
+    oracle = {"cue": round(statistics.mean(o["cue"] for o in oracles), 1),
+              "fit": round(statistics.mean(o["fit"] for o in oracles), 1),
+              "lower_energy": sum(o["lower_energy"] for o in oracles), "photos": len(oracles)} if oracles else {}
     return {"photos": rows, "mean": {c: round(statistics.mean(r[c] for r in rows), 1) for c in columns},
-            "cue_study_mean": study, "cue_study_photos": len(studied)}
+            "cue_study_mean": study, "cue_study_photos": len(studied), "flip_oracle_mean": oracle}
 
 
 def _rounded(value):

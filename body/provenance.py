@@ -7,12 +7,17 @@ import subprocess
 from pathlib import Path
 
 
-def code_version() -> str:
-    """The git commit of this checkout, or "unknown" outside one (an installed wheel)."""
+def code_version(root: Path | None = None) -> str:
+    """The git commit of the checkout at `root` (default: this one), with "+dirty" where
+    its tracked files differ from that commit, so that a result made by uncommitted code
+    does not pass for the commit's; "unknown" outside a checkout (an installed wheel)."""
+    def git(*args: str) -> str:
+        return subprocess.run(["git", *args], capture_output=True, text=True, check=True,
+                              cwd=root or Path(__file__).resolve().parent).stdout.strip()
+
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                             cwd=Path(__file__).resolve().parent, check=True)
-        return out.stdout.strip()
+        changed = git("status", "--porcelain", "--untracked-files=no")
+        return git("rev-parse", "HEAD") + ("+dirty" if changed else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
 

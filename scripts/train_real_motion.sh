@@ -107,6 +107,13 @@ THREADS=1 run hand-nodiffusion 3000 0.4 train --part hand --size teacher --no-di
 for prior in height shape bones; do
   run "body-nodiffusion-$prior" 13000 0.9 train --part body --size teacher --prior "$prior" --prior-dropout 0.3 --no-diffusion
 done
+# The ablation's No Diffusion Distill. row: the student's network, prior and learning rate,
+# trained directly as a one-step model (at k = K, on the data losses alone) with no teacher.
+# No Diffusion's 13,000 steps, planned in 0.9 h from the distilled student's 0.28 s per step;
+# they ran at 0.41 s (500 steps alone on both cores), so the budget was raised to 1.6 h at
+# step 1,500 to fit them. It compares with the distilled student at equal steps on their
+# learning curves.
+run body-onestep 13000 1.6 train --part body --size paper-student --prior exemplar --prior-dropout 0.3 --one-step --lr 5e-4
 # The hand student fine-tuned on noisy upper bodies (a 3 cm offset per window and keypoint,
 # like the body model's errors in the cascade), from the true-upper hand student: kept only if
 # the cascade's hand MPJPE gains. 1,600 steps planned in 0.35 h from 0.70 s per step. It did
