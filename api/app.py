@@ -153,6 +153,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     loader = ClipLoader(settings.workers)
     # one thread per request: tracking is many small operations, and requests run side by side
     torch.set_num_threads(1)
+    version = code_version()  # of the code this server loaded; once, not a git call per health check
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):  # start-up work here, so that building the app (for its schema) has none
@@ -205,7 +206,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @app.get("/health", response_model=Health)
     def health():
-        return {"status": "ok", "version": code_version()}
+        return {"status": "ok", "version": version}
 
     @app.post("/identities", status_code=201, response_model=IdentitySummary,
               responses={422: {"description": "unusable photos or height"}, 415: {"description": "not an image"}})
