@@ -54,7 +54,9 @@ def add_parser(sub) -> None:
         "exemplars": ("the supplement's exemplar count: 5, 10 and 25 ground-truth exemplars",
                       "The distilled student with 5, 10 and 25 exemplars drawn from each clip's exemplar pool "
                       "(poses of reserved clips of the identity: the dataset needs exemplar pools), beside no "
-                      "prior.", "test"),
+                      "prior, and with 10 poses of the tracked clip itself: a reference for the most an exemplar "
+                      "set could tell this model. Then the same for the student whose frame encoder also reads "
+                      "the identity (body-student-frame-identity), where the checkpoints have it.", "test"),
         "length": ("length generalisation: 1960-frame sequences against 196-frame pieces of them",
                    "The REWIND student on the test_long split: each 1960-frame sequence tracked whole, and the "
                    "same sequence tracked as ten independent 196-frame pieces; the model never sees absolute "
@@ -202,13 +204,28 @@ def _ablation_rows(directory: Path):
 EXEMPLAR_COUNTS = (5, 10, 25)
 
 
+TRACKED_CLIP_LABEL = "+ 10 poses of the tracked clip itself (a reference: no user has them)"
+
+
 def _exemplar_rows(directory: Path):
+    """The student with 5 / 10 / 25 exemplars and with poses of the tracked clip itself;
+    then the student whose frame encoder also reads the identity, where it is shipped."""
     student = _cascade(directory, "body-student", "hand-student")
+    exemplar = student is not None and student.body.config.prior == "exemplar"
     rows = [("REWIND student, no prior", student)]
     for count in EXEMPLAR_COUNTS:
         rows.append((f"+ Exemplar-dagger, {count} exemplars",
                      _cascade(directory, "body-student", "hand-student", use_prior=True, exemplar_count=count)
-                     if student is not None and student.body.config.prior == "exemplar" else None))
+                     if exemplar else None))
+    rows.append((TRACKED_CLIP_LABEL, _cascade(directory, "body-student", "hand-student", use_prior=True,
+                                              exemplars="tracked-clip") if exemplar else None))
+    framed = "body-student-frame-identity"
+    if (directory / f"{framed}.pt").is_file():
+        rows += [("REWIND student, identity also in the frame encoder, no prior",
+                  _cascade(directory, framed, "hand-student")),
+                 ("+ Exemplar-dagger, 10 exemplars", _cascade(directory, framed, "hand-student", use_prior=True)),
+                 (TRACKED_CLIP_LABEL, _cascade(directory, framed, "hand-student", use_prior=True,
+                                               exemplars="tracked-clip"))]
     return rows
 
 

@@ -36,7 +36,12 @@ def _training_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--upper-from", choices=("truth", "predicted"), default="truth",
                    help="hand model: the upper body it is conditioned on in training and validation, the true one "
                         "(the paper) or the body model's own, stored with the data by `rewind predict-upper`")
-    p.add_argument("--init", metavar="MODEL.pt", help="fine-tune: start from this checkpoint's weights (same model)")
+    p.add_argument("--init", metavar="MODEL.pt",
+                   help="fine-tune: start from this checkpoint's weights (the same model, or the same without "
+                        "--frame-identity)")
+    p.add_argument("--frame-identity", action="store_true",
+                   help="a model with a prior: the identity feature also enters the frame encoder, not only the "
+                        "temporal layers' AdaIN")
 
 
 def add_parser(sub) -> None:
@@ -193,7 +198,8 @@ def run_train(args: argparse.Namespace) -> int:
         if args.no_upper_body and args.part != "hand":
             raise CommandError("--no-upper-body: only a hand model has an upper-body condition (--part hand)")
         model = DenoiserConfig(part=args.part, prior=args.prior, prior_dropout=args.prior_dropout,
-                               diffusion=not args.no_diffusion, upper_condition=not args.no_upper_body, **size)
+                               diffusion=not args.no_diffusion, upper_condition=not args.no_upper_body,
+                               frame_identity=args.frame_identity, **size)
     checkpoint = train(args.out, model, _train_config(args, args.one_step), init_path=args.init)
     print(f"wrote {checkpoint}")
     return 0
@@ -206,7 +212,8 @@ def run_distill(args: argparse.Namespace) -> int:
     from tracker.train import train
 
     teacher, _ = load_checkpoint(args.teacher)
-    model = replace(teacher.config, **SIZES[args.size] | ({"dim": args.dim} if args.dim else {}))
+    model = replace(teacher.config, **SIZES[args.size] | ({"dim": args.dim} if args.dim else {}),
+                    frame_identity=args.frame_identity)
     checkpoint = train(args.out, model, _train_config(args, one_step=True), teacher_path=args.teacher,
                        init_path=args.init)
     print(f"wrote {checkpoint}")

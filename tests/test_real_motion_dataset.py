@@ -136,6 +136,17 @@ def test_a_clip_is_tracked_with_its_enrolled_exemplars_when_asked(tmp_path):
         clip_prior(prior, pool, 7, 4, enrolled=enrolled)
 
 
+def test_the_tracked_clip_reference_takes_canonical_poses_spread_over_the_clip():
+    from body.identity import canonicalize
+    from tracker.evaluation import tracked_clip_exemplars
+
+    world = np.random.default_rng(1).normal(scale=0.3, size=(50, 56, 3)) + np.array([2.0, -1.0, 0.9])
+    poses = tracked_clip_exemplars(world, count=5)
+    assert poses.shape == (5, 56, 3)
+    assert np.allclose(poses[0], canonicalize(world[0])) and np.allclose(poses[-1], canonicalize(world[-1]))
+    assert np.allclose(poses[2], canonicalize(world[24])) or np.allclose(poses[2], canonicalize(world[25]))
+
+
 def test_a_clips_fixed_exemplars_spread_over_the_pool():
     pool = ExemplarPool(np.zeros((1, 96, 56, 3), dtype=np.float32), [5])
     rows = pool.clip_indices(5, 0)

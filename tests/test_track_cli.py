@@ -164,6 +164,8 @@ def test_the_length_table_puts_the_mean_pose_beside_the_student_tracked_whole_an
 def test_the_exemplar_count_table_puts_the_mean_pose_beside_the_student_with_5_10_and_25(workspace):
     import shutil
 
+    from cli.benchmark_cmd import TRACKED_CLIP_LABEL
+
     checkpoints = _student_checkpoints(workspace, "exemplar-checkpoints")
     body = workspace / "body-exemplar"
     assert _train(workspace, "--out", str(body), "--part", "body", "--prior", "exemplar") == 0
@@ -174,8 +176,27 @@ def test_the_exemplar_count_table_puts_the_mean_pose_beside_the_student_with_5_1
     assert rewind_main(argv) == 0
     rows = json.loads(prefix.with_suffix(".json").read_text())["rows"]
     assert [r["method"] for r in rows] == ["Mean pose (ignores the images)", "REWIND student, no prior",
-                                           *(f"+ Exemplar-dagger, {n} exemplars" for n in (5, 10, 25))]
+                                           *(f"+ Exemplar-dagger, {n} exemplars" for n in (5, 10, 25)),
+                                           TRACKED_CLIP_LABEL]
     assert all(r["mpjpe_body"] > 0 for r in rows)
+
+
+def test_the_exemplar_table_adds_the_student_with_the_identity_in_its_frame_encoder_when_shipped(workspace):
+    import shutil
+
+    from cli.benchmark_cmd import TRACKED_CLIP_LABEL
+
+    checkpoints = _student_checkpoints(workspace, "framed-checkpoints")
+    body = workspace / "body-framed"
+    assert _train(workspace, "--out", str(body), "--part", "body", "--prior", "exemplar", "--frame-identity") == 0
+    shutil.copy(body / "model.pt", checkpoints / "body-student-frame-identity.pt")
+    prefix = workspace / "exemplars-framed"
+    argv = ["benchmark", "exemplars", "--data", str(workspace / "data"), "--checkpoints", str(checkpoints),
+            "--split", "val", "--seeds", "1", "--out", str(prefix)]
+    assert rewind_main(argv) == 0
+    rows = [r["method"] for r in json.loads(prefix.with_suffix(".json").read_text())["rows"]]
+    assert rows[-3:] == ["REWIND student, identity also in the frame encoder, no prior",
+                         "+ Exemplar-dagger, 10 exemplars", TRACKED_CLIP_LABEL]
 
 
 def test_rows_trained_with_two_seeds_report_their_mean_and_half_range(workspace):

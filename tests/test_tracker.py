@@ -99,6 +99,33 @@ def test_every_comparison_prior_conditions_through_the_same_adain_path(kind):
     assert (model(x, obs, cam, k, prior=a)[0] - model(x, obs, cam, k, prior=b)[0]).abs().max() > 1e-4
 
 
+@torch.no_grad()
+def test_the_frame_identity_path_lets_the_prior_reach_the_per_frame_estimate():
+    model = _styled(tiny(prior="exemplar", frame_identity=True))
+    x, obs, cam, k, _ = inputs(model)
+    a, b = (torch.as_tensor(_prior(s).exemplars, dtype=torch.float32)[None].expand(B, -1, -1, -1) for s in (0, 1))
+    # zero-initialised: until trained, the frame encoder ignores the prior
+    assert torch.equal(model(x, obs, cam, k, prior=a)[1], model(x, obs, cam, k, prior=b)[1])
+    torch.nn.init.normal_(model.frame_identity.weight, std=0.5)
+    assert (model(x, obs, cam, k, prior=a)[1] - model(x, obs, cam, k, prior=b)[1]).abs().max() > 1e-3
+    assert torch.equal(tiny(prior="exemplar")(x, obs, cam, k, prior=a)[1], tiny(prior="exemplar")(x, obs, cam, k, prior=b)[1])
+
+
+def test_a_model_without_the_frame_identity_path_fine_tunes_into_one_with_it_unchanged(tmp_path):
+    from tracker.train import load_initial_weights
+
+    plain = _styled(tiny(prior="exemplar"))
+    save_checkpoint(tmp_path / "plain.pt", plain)
+    grown = tiny(prior="exemplar", frame_identity=True)
+    load_initial_weights(grown, tmp_path / "plain.pt")
+    x, obs, cam, k, _ = inputs(plain)
+    prior = torch.as_tensor(_prior(0).exemplars, dtype=torch.float32)[None].expand(B, -1, -1, -1)
+    with torch.no_grad():
+        assert torch.equal(grown(x, obs, cam, k, prior=prior)[0], plain(x, obs, cam, k, prior=prior)[0])
+    with pytest.raises(ValueError, match="another model"):
+        load_initial_weights(tiny(prior="bones", frame_identity=True), tmp_path / "plain.pt")
+
+
 def test_a_checkpoint_rebuilds_the_model_from_its_file_alone(tmp_path):
     model = tiny(part="hand", prior="bones", prior_dropout=0.2)
     save_checkpoint(tmp_path / "m.pt", model, step=3, command="test")
@@ -185,10 +212,13 @@ def test_ddim_with_the_true_clean_signal_lands_on_it():
     assert torch.allclose(mid, schedule.add_noise(x0, torch.full((3,), 400), noise), atol=1e-5)
 
 
-def test_streaming_gives_the_same_keypoints_as_offline():
+@pytest.mark.parametrize("frame_identity", [False, True])
+def test_streaming_gives_the_same_keypoints_as_offline(frame_identity):
     rig = default_rig()
-    body, hand = tiny(part="body", temporal_layers=2, prior="exemplar"), tiny(part="hand")
+    body, hand = tiny(part="body", temporal_layers=2, prior="exemplar", frame_identity=frame_identity), tiny(part="hand")
     _styled(body)
+    if frame_identity:
+        torch.nn.init.normal_(body.frame_identity.weight, std=0.5)
     g = torch.Generator().manual_seed(3)
     detections = torch.rand(30, 2, 56, 3, generator=g) * torch.tensor([256.0, 256.0, 1.0])
     poses = torch.eye(4).repeat(30, 2, 1, 1)

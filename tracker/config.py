@@ -33,6 +33,10 @@ class DenoiserConfig:
     # hand model: conditioned on the upper body (the cascade); False: the supplement's
     # "Sep. Body-Hand" variant, hands estimated apart from the body
     upper_condition: bool = True
+    # the identity feature also enters the frame encoder, added to every joint token, so
+    # that lifting each frame can use the person's proportions and posture (zero-initialised:
+    # a model without it fine-tunes into one with it from the same function)
+    frame_identity: bool = False
 
     def __post_init__(self) -> None:
         if self.part not in PARTS:

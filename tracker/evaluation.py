@@ -4,7 +4,7 @@ of `tracker.metrics` averaged over frames, then over evaluation seeds."""
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +34,8 @@ class Method:
     deterministic: bool = False  # one seed suffices (no sampling noise)
     exemplar_noise_m: float = 0.0  # stand-in for exemplars estimated from photos
     # "truth": the clip's true exemplars; "enrolled": those enrolment made from photos of
-    # them (`benchmarks.enrolled_exemplars`, files in the split's enrolled/ folder)
+    # them (`benchmarks.enrolled_exemplars`, files in the split's enrolled/ folder);
+    # "tracked-clip": poses of the tracked clip itself (`tracked_clip_exemplars`)
     exemplars: str = "truth"
     exemplar_count: int = 10  # how many of the pool's poses (the supplement's 5 / 10 / 25 study)
     mean_pose: np.ndarray | None = None
@@ -42,8 +43,6 @@ class Method:
 
 def noisy_exemplars(prior: IdentityPrior, sigma_m: float, seed: int) -> IdentityPrior:
     """The prior with Gaussian noise on its exemplar keypoints (back in canonical form)."""
-    from dataclasses import replace
-
     from body.identity import canonicalize
 
     rng = np.random.default_rng(seed)
@@ -71,8 +70,6 @@ def clip_prior(prior: IdentityPrior, pool: ExemplarPool | None, identity: int, c
     """The identity prior a clip is tracked with: its exemplars the clip's fixed draw from
     the split's exemplar pool when there is one, or what enrolment made of photos of them
     (the `enrolled` folder), with noise when asked."""
-    from dataclasses import replace
-
     if enrolled is not None:
         path = enrolled / f"{identity}-{clip_seed}.npy"
         if not path.exists():
@@ -82,6 +79,16 @@ def clip_prior(prior: IdentityPrior, pool: ExemplarPool | None, identity: int, c
     elif pool is not None:
         prior = replace(prior, exemplars=pool.for_clip(identity, clip_seed, count).astype(np.float64))
     return noisy_exemplars(prior, exemplar_noise_m, identity) if exemplar_noise_m > 0 else prior
+
+
+def tracked_clip_exemplars(keypoints: np.ndarray, count: int = 10) -> np.ndarray:
+    """(T, 56, 3) world keypoints of the clip being tracked -> (count, 56, 3) canonical poses
+    at evenly spaced frames of it. No user has these: poses of the very motion being tracked
+    are a reference for the most an exemplar set could tell the model of its posture."""
+    from body.identity import canonicalize
+
+    frames = np.linspace(0, len(keypoints) - 1, count).round().astype(int)
+    return canonicalize(np.asarray(keypoints, dtype=np.float64)[frames])
 
 
 def split_clips(root: str | Path, split: str):
@@ -116,6 +123,8 @@ def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_c
             prior = clip_prior(priors[identity], pool, identity, clip_seed, method.exemplar_noise_m,
                                Path(root) / split / "enrolled" if method.exemplars == "enrolled" else None,
                                method.exemplar_count)
+            if method.exemplars == "tracked-clip":
+                prior = replace(prior, exemplars=tracked_clip_exemplars(keypoints, method.exemplar_count))
             observed = simulated if detections is None else detections[k]
             pieces = range(0, len(observed), piece_frames or len(observed))
             if tracker is None:

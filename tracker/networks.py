@@ -226,6 +226,11 @@ class Denoiser(nn.Module):
         self.pool = nn.Linear(n * d, d)
         conditioned = config.prior != "none"
         self.identity = IdentityEncoder(config.prior, d) if conditioned else None
+        self.frame_identity = None
+        if conditioned and config.frame_identity:
+            self.frame_identity = nn.Linear(d, d)
+            nn.init.zeros_(self.frame_identity.weight)
+            nn.init.zeros_(self.frame_identity.bias)
         self.temporal = nn.ModuleList(
             TemporalLayer(d, config.temporal_heads, config.window, conditioned, config.dropout)
             for _ in range(config.temporal_layers)
@@ -244,13 +249,15 @@ class Denoiser(nn.Module):
     def denormalize(self, x: torch.Tensor) -> torch.Tensor:
         return x * self.target_std + self.target_mean
 
-    def frame_features(self, x_k, observations, camera, k, upper=None):
-        """Per-frame encoding: (B, T, N, 3) ... -> tokens (B, T, D) and frame estimate."""
+    def frame_features(self, x_k, observations, camera, k, upper=None, identity=None):
+        """Per-frame encoding: (B, T, N, 3) ... [, identity (B, D)] -> tokens (B, T, D) and frame estimate."""
         b, t = x_k.shape[:2]
         tokens = self.token(torch.cat([x_k, observations[:, :, self.keypoints]], dim=-1)) + self.joint_embedding
         frame = self.camera(camera[..., : self.camera_inputs]) + self.time(sinusoidal(k, self.config.dim))[:, None]
         if self.upper is not None:
             frame = frame + self.upper(upper.flatten(2))
+        if self.frame_identity is not None:
+            frame = frame + self.frame_identity(identity)[:, None]
         h = (tokens + frame[:, :, None]).flatten(0, 1)  # (B T, N, D)
         for block in self.blocks:
             h = block(h)
@@ -262,16 +269,16 @@ class Denoiser(nn.Module):
 
     def forward(self, x_k, observations, camera, k, upper=None, prior=None, withheld=None, identity=None):
         """`identity`, when given, is an already encoded prior (B, D) and replaces `prior`."""
-        h, frame_estimate = self.frame_features(x_k, observations, camera, k, upper)
         if identity is None:
             identity = self.identity_feature(prior, x_k.shape[0], withheld)
+        h, frame_estimate = self.frame_features(x_k, observations, camera, k, upper, identity)
         for layer in self.temporal:
             h = layer(h, identity)
         return self.head(self.norm(h)).view(*x_k.shape), frame_estimate
 
     def step(self, x_k, observations, camera, k, upper=None, identity=None, cache=None):
         """One frame (B, 1, ...) with the per-layer caches of the past frames."""
-        h, _ = self.frame_features(x_k, observations, camera, k, upper)
+        h, _ = self.frame_features(x_k, observations, camera, k, upper, identity)
         cache = cache or [None] * len(self.temporal)
         new_cache = []
         for layer, c in zip(self.temporal, cache):

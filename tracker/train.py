@@ -14,6 +14,7 @@ from __future__ import annotations
 import json
 import os
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -173,6 +174,17 @@ def validate(model: Denoiser, loader, rig: StereoRig, schedule: NoiseSchedule, s
     return {"val_mpjpe_mm": float(sum(errors) / max(1, len(errors)))}
 
 
+def load_initial_weights(model: Denoiser, init_path: str | Path) -> None:
+    """Fine-tuning's start: the weights of `init_path`, a checkpoint of the same model, or of
+    the same without the frame identity path, which then starts at zero (the same function)."""
+    initial, _ = load_checkpoint(init_path)
+    if replace(initial.config, frame_identity=model.config.frame_identity) != model.config:
+        raise ValueError(f"{init_path} holds another model ({initial.config}), not {model.config}")
+    missing, unexpected = model.load_state_dict(initial.state_dict(), strict=False)
+    if unexpected or any(not key.startswith("frame_identity.") for key in missing):
+        raise ValueError(f"{init_path}: weights do not match the model (missing {missing}, unexpected {unexpected})")
+
+
 def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, teacher_path: str | None = None,
           diffusion: DiffusionConfig = DiffusionConfig(), progress: bool = True, init_path: str | None = None) -> Path:
     """Train (or resume) into `out/model.pt`; returns the checkpoint path. `init_path`:
@@ -199,10 +211,7 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
     model = Denoiser(model_config)
     set_target_statistics(model, train_set, rig)
     if init_path:
-        initial, _ = load_checkpoint(init_path)
-        if initial.config != model_config:
-            raise ValueError(f"{init_path} holds another model ({initial.config}), not {model_config}")
-        model.load_state_dict(initial.state_dict())
+        load_initial_weights(model, init_path)
     optimiser = torch.optim.Adam(model.parameters(), lr=config.learning_rate)
     step, seconds = 0, 0.0
     if checkpoint.exists():
