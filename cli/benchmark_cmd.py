@@ -56,7 +56,9 @@ def add_parser(sub) -> None:
                       "(poses of reserved clips of the identity: the dataset needs exemplar pools), beside no "
                       "prior, and with 10 poses of the tracked clip itself: a reference for the most an exemplar "
                       "set could tell this model. Then the same for the student whose frame encoder also reads "
-                      "the identity (body-student-frame-identity), where the checkpoints have it.", "test"),
+                      "the identity (body-student-frame-identity) and for its control, fine-tuned the same "
+                      "steps without that path (body-student-finetuned), where the checkpoints have them.",
+                      "test"),
         "length": ("length generalisation: 1960-frame sequences against 196-frame pieces of them",
                    "The REWIND student on the test_long split: each 1960-frame sequence tracked whole, and the "
                    "same sequence tracked as ten independent 196-frame pieces; the model never sees absolute "
@@ -205,11 +207,16 @@ EXEMPLAR_COUNTS = (5, 10, 25)
 
 
 TRACKED_CLIP_LABEL = "+ 10 poses of the tracked clip itself (a reference: no user has them)"
+# fine-tunes of the student compared in the exemplar table where they are shipped: the
+# identity also in the frame encoder, and its control (the same steps without that path)
+STUDENT_VARIANTS = (("body-student-frame-identity", "REWIND student, identity also in the frame encoder"),
+                    ("body-student-finetuned", "REWIND student fine-tuned as that one, without the path (control)"))
 
 
-def _exemplar_rows(directory: Path):
+def _exemplar_rows(directory: Path, variants: list[tuple[str, str]]):
     """The student with 5 / 10 / 25 exemplars and with poses of the tracked clip itself;
-    then the student whose frame encoder also reads the identity, where it is shipped."""
+    then each of `variants` without a prior, with 10 and with the tracked clip's (rows of a
+    variant missing from `directory` come out None, so that two seeds' tables align)."""
     student = _cascade(directory, "body-student", "hand-student")
     exemplar = student is not None and student.body.config.prior == "exemplar"
     rows = [("REWIND student, no prior", student)]
@@ -219,12 +226,10 @@ def _exemplar_rows(directory: Path):
                      if exemplar else None))
     rows.append((TRACKED_CLIP_LABEL, _cascade(directory, "body-student", "hand-student", use_prior=True,
                                               exemplars="tracked-clip") if exemplar else None))
-    framed = "body-student-frame-identity"
-    if (directory / f"{framed}.pt").is_file():
-        rows += [("REWIND student, identity also in the frame encoder, no prior",
-                  _cascade(directory, framed, "hand-student")),
-                 ("+ Exemplar-dagger, 10 exemplars", _cascade(directory, framed, "hand-student", use_prior=True)),
-                 (TRACKED_CLIP_LABEL, _cascade(directory, framed, "hand-student", use_prior=True,
+    for name, label in variants:
+        rows += [(f"{label}, no prior", _cascade(directory, name, "hand-student")),
+                 ("+ Exemplar-dagger, 10 exemplars", _cascade(directory, name, "hand-student", use_prior=True)),
+                 (TRACKED_CLIP_LABEL, _cascade(directory, name, "hand-student", use_prior=True,
                                                exemplars="tracked-clip"))]
     return rows
 
@@ -253,9 +258,12 @@ def run_table(args: argparse.Namespace) -> int:
         enrolled = (Path(args.data) / args.split / "enrolled").is_dir()
         table = {"table1": lambda: _table1_rows(directory, enrolled),
                  "priors": lambda: _regression_prior_rows(directory, enrolled),
-                 "ablation": lambda: _ablation_rows(directory), "exemplars": lambda: _exemplar_rows(directory)}
+                 "ablation": lambda: _ablation_rows(directory),
+                 "exemplars": lambda: _exemplar_rows(directory, variants)}
         return [(label, method, args.split, None) for label, method in table[args.table]()]
 
+    # the student's variants in the exemplar table: those the main checkpoints ship
+    variants = [(name, label) for name, label in STUDENT_VARIANTS if (Path(args.checkpoints) / f"{name}.pt").is_file()]
     split = "test_long" if args.table == "length" else args.split
     rows = [("Mean pose (ignores the images)", _mean_pose_method(Path(args.data)), split, None),
             *table_rows(Path(args.checkpoints))]

@@ -114,6 +114,13 @@ done
 # step 1,500 to fit them. It compares with the distilled student at equal steps on their
 # learning curves.
 run body-onestep 13000 1.6 train --part body --size paper-student --prior exemplar --prior-dropout 0.3 --one-step --lr 5e-4
+# The student whose frame encoder also reads the identity feature (`--frame-identity`: added
+# to every joint token, not only through the temporal layer's AdaIN): the shipped student
+# fine-tuned with that path zero-initialised, 4,000 steps at lr 2e-4 planned in 0.6 h from
+# 0.46 s per step (the first 2,000, alone). Beside it the same fine-tune without the path:
+# the control that tells what the path does from what 4,000 more steps do.
+run body-student-frame-identity 4000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --frame-identity --init "$SHIP/body-student.pt"
+run body-student-finetuned 4000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --init "$SHIP/body-student.pt"
 # The hand student fine-tuned on noisy upper bodies (a 3 cm offset per window and keypoint,
 # like the body model's errors in the cascade), from the true-upper hand student: kept only if
 # the cascade's hand MPJPE gains. 1,600 steps planned in 0.35 h from 0.70 s per step. It did
