@@ -122,7 +122,7 @@ def test_exemplars_come_from_reserved_clips_fixed_per_clip_and_drawn_anew_for_tr
 
 def test_a_clip_is_tracked_with_its_enrolled_exemplars_when_asked(tmp_path):
     from body.identity import IdentityPrior, canonicalize
-    from tracker.evaluation import clip_prior
+    from tracker.evaluation import clip_prior, tracked_clip_exemplars
 
     poses = canonicalize(np.random.default_rng(0).normal(scale=0.3, size=(1, 40, 56, 3)))
     prior = IdentityPrior(1.7, "anny", tuple("abcdef"), (0.5,) * 6, np.full(52, 0.1), poses[0, :10])
@@ -132,6 +132,8 @@ def test_a_clip_is_tracked_with_its_enrolled_exemplars_when_asked(tmp_path):
     np.save(enrolled / "7-3.npy", poses[0, 20:29].astype(np.float32))
     assert np.allclose(clip_prior(prior, pool, 7, 3).exemplars, pool.for_clip(7, 3))
     assert clip_prior(prior, pool, 7, 3, enrolled=enrolled).exemplars.shape == (9, 56, 3)
+    tracked = clip_prior(prior, pool, 7, 3, tracked=poses[0]).exemplars
+    assert np.allclose(tracked, tracked_clip_exemplars(poses[0])) and not np.allclose(tracked, pool.for_clip(7, 3))
     with pytest.raises(FileNotFoundError, match="benchmarks.enrolled_exemplars"):
         clip_prior(prior, pool, 7, 4, enrolled=enrolled)
 

@@ -66,11 +66,15 @@ def training_mean_pose(root: str | Path) -> np.ndarray:
 
 
 def clip_prior(prior: IdentityPrior, pool: ExemplarPool | None, identity: int, clip_seed: int,
-               exemplar_noise_m: float = 0.0, enrolled: Path | None = None, count: int = 10) -> IdentityPrior:
+               exemplar_noise_m: float = 0.0, enrolled: Path | None = None, count: int = 10,
+               tracked: np.ndarray | None = None) -> IdentityPrior:
     """The identity prior a clip is tracked with: its exemplars the clip's fixed draw from
     the split's exemplar pool when there is one, or what enrolment made of photos of them
-    (the `enrolled` folder), with noise when asked."""
-    if enrolled is not None:
+    (the `enrolled` folder), or poses of the clip itself (`tracked`: its (T, 56, 3) world
+    keypoints; see `tracked_clip_exemplars`), with noise when asked."""
+    if tracked is not None:
+        prior = replace(prior, exemplars=tracked_clip_exemplars(tracked, count))
+    elif enrolled is not None:
         path = enrolled / f"{identity}-{clip_seed}.npy"
         if not path.exists():
             raise FileNotFoundError(f"{path}: no enrolled exemplars for this clip; run "
@@ -122,9 +126,7 @@ def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_c
                 break
             prior = clip_prior(priors[identity], pool, identity, clip_seed, method.exemplar_noise_m,
                                Path(root) / split / "enrolled" if method.exemplars == "enrolled" else None,
-                               method.exemplar_count)
-            if method.exemplars == "tracked-clip":
-                prior = replace(prior, exemplars=tracked_clip_exemplars(keypoints, method.exemplar_count))
+                               method.exemplar_count, keypoints if method.exemplars == "tracked-clip" else None)
             observed = simulated if detections is None else detections[k]
             pieces = range(0, len(observed), piece_frames or len(observed))
             if tracker is None:
