@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from cli.common import CommandError, print_json
-from tracker.config import PRIORS
+from tracker.config import DISTILL_TARGETS, PRIORS
 
 # Sizes that train on a laptop CPU; the paper's sizes stay available.
 SIZES = {
@@ -83,6 +83,10 @@ def add_parser(sub) -> None:
     distill.add_argument("--teacher", required=True, metavar="MODEL.pt")
     distill.add_argument("--size", choices=tuple(SIZES), default="student")
     distill.add_argument("--dim", type=int, metavar="D", help="feature width in place of the size's (for size studies)")
+    distill.add_argument("--distill-target", choices=DISTILL_TARGETS, default="sds",
+                         help="sds (default, the paper): the teacher's denoising of the student's output re-noised "
+                              "to a small step; one-step: the teacher's own estimate at k = K from the student's "
+                              "noise, the mean of its samples")
     _training_flags(distill)
     distill.set_defaults(run=run_distill)
 
@@ -214,7 +218,8 @@ def run_distill(args: argparse.Namespace) -> int:
     teacher, _ = load_checkpoint(args.teacher)
     model = replace(teacher.config, **SIZES[args.size] | ({"dim": args.dim} if args.dim else {}),
                     frame_identity=args.frame_identity)
-    checkpoint = train(args.out, model, _train_config(args, one_step=True), teacher_path=args.teacher,
+    config = replace(_train_config(args, one_step=True), distill_target=args.distill_target)
+    checkpoint = train(args.out, model, config, teacher_path=args.teacher,
                        init_path=args.init)
     print(f"wrote {checkpoint}")
     return 0

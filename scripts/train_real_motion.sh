@@ -121,6 +121,13 @@ run body-onestep 13000 1.6 train --part body --size paper-student --prior exempl
 # the control that tells what the path does from what 4,000 more steps do.
 run body-student-frame-identity 4000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --frame-identity --init "$SHIP/body-student.pt"
 run body-student-finetuned 4000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --init "$SHIP/body-student.pt"
+# The students distilled towards the teacher's one-step estimate (`--distill-target one-step`:
+# its estimate at k = K, the mean of its draws, which beats its own 10 steps here) in place of
+# SDS's re-noised draw: the Sep. Body-Hand hand student and the body student fine-tuned from
+# their SDS selves at lr 2e-4, as the fine-tunes above. The hand's 3,000 steps are planned in
+# 0.9 h from the 1.03 s per step its SDS run took; the body's 4,000 in 0.6 h as above.
+run hand-student-separate-onestep-distilled 3000 0.9 distill --teacher "$SHIP/hand-separate.pt" --size paper-student --lr 2e-4 --init "$SHIP/hand-student-separate.pt" --distill-target one-step
+run body-student-onestep-distilled 4000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --init "$SHIP/body-student.pt" --distill-target one-step
 # The hand student fine-tuned on noisy upper bodies (a 3 cm offset per window and keypoint,
 # like the body model's errors in the cascade), from the true-upper hand student: kept only if
 # the cascade's hand MPJPE gains. 1,600 steps planned in 0.35 h from 0.70 s per step. It did

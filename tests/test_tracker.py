@@ -297,6 +297,28 @@ def test_the_distilling_teacher_reads_the_true_upper_body_whatever_the_student_r
     assert terms(predicted, upper)[1] != terms(predicted, predicted)[1]  # the teacher the true one
 
 
+def test_the_one_step_target_is_the_teachers_own_estimate_at_k_max_from_the_students_noise():
+    from tracker.config import TrainConfig
+    from tracker.train import training_losses
+
+    model = tiny(part="hand")
+    x, obs, cam, _, upper = inputs(model)
+    batch = {"observations": obs, "camera": cam, "prior": None, "target": x, "upper": upper, "true_upper": upper,
+             "keypoints": torch.zeros(B, T, 56, 3), "frames": torch.eye(4).repeat(B, T, 1, 1)}
+
+    def distill(target: str) -> float:
+        out = training_losses(model, batch, NoiseSchedule(), TrainConfig(one_step=True, distill_target=target), 0,
+                              model, generator=torch.Generator().manual_seed(0))
+        return float(out["distill"].detach())
+
+    # a model distilled from itself meets its own one-step estimate exactly, but not its
+    # denoising of its re-noised output
+    assert distill("one-step") < 1e-10  # float rounding through the units' round trip
+    assert distill("sds") > 1e-3
+    with pytest.raises(ValueError, match="distill_target"):
+        TrainConfig(distill_target="mean")
+
+
 @pytest.mark.slow
 def test_a_run_stops_when_its_cpu_budget_is_spent_and_says_so(anny_body, tmp_path):
     import json

@@ -94,6 +94,9 @@ class LossWeights:
     late_lr_scale: float = 0.1  # learning rate factor while the raised weights apply
 
 
+DISTILL_TARGETS = ("sds", "one-step")
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     data: str = "data/synthetic"
@@ -106,6 +109,11 @@ class TrainConfig:
     checkpoint_every: int = 250
     one_step: bool = False  # train at k = K only (a one-step model; with a teacher, distillation)
     distill_small_k: int = 50  # k_small of the SDS loss
+    # what the student is distilled towards: "sds", the teacher's denoising of the student's
+    # output re-noised to k_small (the paper; a draw of the teacher's), or "one-step", the
+    # teacher's own estimate at k = K from the student's noise (the mean of its draws, which
+    # MPJPE rewards: on real motion the teacher sampled once beats its 10 steps)
+    distill_target: str = "sds"
     # CPU hours of training after which the run stops (None: run all `steps`); the late
     # loss weights belong to the last steps planned, so plan `steps` to fit the budget
     budget_hours: float | None = None
@@ -120,6 +128,10 @@ class TrainConfig:
     # learning rate 1e-3 diverged without it (val MPJPE 59 -> 158 mm within 500 steps)
     max_grad_norm: float | None = 1.0
     losses: LossWeights = field(default_factory=LossWeights)
+
+    def __post_init__(self) -> None:
+        if self.distill_target not in DISTILL_TARGETS:
+            raise ValueError(f"distill_target {self.distill_target!r}: one of {DISTILL_TARGETS}")
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -113,7 +113,8 @@ def training_losses(model, inputs, schedule: NoiseSchedule, config: TrainConfig,
     else:
         k = (torch.full((b,), schedule.steps, dtype=torch.long) if config.one_step
              else torch.randint(1, schedule.steps + 1, (b,), generator=generator))
-        x_k = schedule.add_noise(target, k, torch.randn(target.shape, generator=generator))
+        noise = torch.randn(target.shape, generator=generator)
+        x_k = schedule.add_noise(target, k, noise)
     if inputs["upper"] is not None and config.upper_noise_m > 0:
         upper = inputs["upper"]
         offset = torch.randn(upper.shape[0], 1, *upper.shape[2:], generator=generator) * config.upper_noise_m
@@ -133,13 +134,17 @@ def training_losses(model, inputs, schedule: NoiseSchedule, config: TrainConfig,
     }
     if teacher is not None:
         # the teacher works in its own standardised units
-        k_small = torch.full((b,), config.distill_small_k, dtype=torch.long)
-        seen = teacher.normalize(net.denormalize(pred.detach()))
-        noisy = schedule.add_noise(seen, k_small, torch.randn(target.shape, generator=generator))
+        if config.distill_target == "one-step":
+            teacher_k = k
+            noisy = schedule.add_noise(teacher.normalize(inputs["target"]), k, noise)
+        else:
+            teacher_k = torch.full((b,), config.distill_small_k, dtype=torch.long)
+            seen = teacher.normalize(net.denormalize(pred.detach()))
+            noisy = schedule.add_noise(seen, teacher_k, torch.randn(target.shape, generator=generator))
         with torch.no_grad():
             # the teacher reads the true upper body: its fingers are the target, not its errors
             teacher_inputs = {**inputs, "upper": inputs["true_upper"]}
-            teacher_out = net.normalize(teacher.denormalize(denoise(teacher, teacher_inputs, noisy, k_small,
+            teacher_out = net.normalize(teacher.denormalize(denoise(teacher, teacher_inputs, noisy, teacher_k,
                                                                     withheld)[0]))
         terms["distill"] = w.distill * losses.distill(pred, teacher_out)
     terms["total"] = sum(terms.values())
