@@ -49,15 +49,19 @@ def add_parser(sub) -> None:
                      "The paper's Table 2 rows, none of them using a prior: plain regression, one model for all "
                      "56 keypoints, a one-step model trained without a teacher, the distilled student and its "
                      "10-step teacher; beside them, the hand model trained without the upper body (Sep. "
-                     "Body-Hand: 10 steps, distilled, and sampled in one step), the teacher sampled in one step, "
-                     "and the one-step cascade (`rewind track --model onestep`).", "test"),
+                     "Body-Hand: 10 steps, distilled, sampled in one step, and distilled towards its one-step "
+                     "estimate), the students distilled towards their teachers' one-step estimates "
+                     "(`rewind distill --distill-target one-step`), the teacher sampled in one step, and the "
+                     "one-step cascade (`rewind track --model onestep`).", "test"),
         "exemplars": ("the supplement's exemplar count: 5, 10 and 25 ground-truth exemplars",
                       "The distilled student with 5, 10 and 25 exemplars drawn from each clip's exemplar pool "
                       "(poses of reserved clips of the identity: the dataset needs exemplar pools), beside no "
                       "prior, and with 10 poses of the tracked clip itself: a reference for the most an exemplar "
                       "set could tell this model. Then the same for the student whose frame encoder also reads "
                       "the identity (body-student-frame-identity) and for its control, fine-tuned the same "
-                      "steps without that path (body-student-finetuned), where the checkpoints have them.",
+                      "steps without that path (body-student-finetuned) and for the control's steps distilled "
+                      "towards the teacher's one-step estimate (body-student-onestep-distilled), where the "
+                      "checkpoints have them.",
                       "test"),
         "length": ("length generalisation: 1960-frame sequences against 196-frame pieces of them",
                    "The REWIND student on the test_long split: each 1960-frame sequence tracked whole, and the "
@@ -158,6 +162,8 @@ def _exemplar_prior_rows(directory: Path, body: str, hand: str, enrolled: bool, 
 
 
 ONE_STEP_LABEL = "REWIND one-step (teacher networks at k = K, Sep. Body-Hand hands)"
+# the students distilled towards their teacher's one-step estimate (`--distill-target one-step`)
+ONE_STEP_TARGET = "distilled towards the teacher's one-step estimate"
 
 
 def _table1_rows(directory: Path, enrolled: bool = False):
@@ -191,6 +197,11 @@ def _ablation_rows(directory: Path):
              _cascade(directory, "body-student", "hand-student-separate", hand_required=True)),
             ("Sep. Body-Hand (hands without the upper body, 10-step teacher sampled in one step)",
              _cascade(directory, "body-student", "hand-separate", hand_required=True, steps=1)),
+            (f"Sep. Body-Hand (hands without the upper body, {ONE_STEP_TARGET})",
+             _cascade(directory, "body-student", "hand-student-separate-onestep-distilled", hand_required=True)),
+            (f"REWIND with both students {ONE_STEP_TARGET} (Sep. Body-Hand hands)",
+             _cascade(directory, "body-student-onestep-distilled", "hand-student-separate-onestep-distilled",
+                      hand_required=True)),
             ("No Diffusion Distill. (one step, no teacher)", _cascade(directory, "body-onestep", "hand-onestep")),
             ("REWIND (distilled one-step student)", _cascade(directory, "body-student", "hand-student")),
             ("REWIND, hand student trained on noisy upper bodies",
@@ -208,9 +219,11 @@ EXEMPLAR_COUNTS = (5, 10, 25)
 
 TRACKED_CLIP_LABEL = "+ 10 poses of the tracked clip itself (a reference: no user has them)"
 # fine-tunes of the student compared in the exemplar table where they are shipped: the
-# identity also in the frame encoder, and its control (the same steps without that path)
+# identity also in the frame encoder, its control (the same steps without that path), and
+# the control's steps distilled towards the teacher's one-step estimate
 STUDENT_VARIANTS = (("body-student-frame-identity", "REWIND student, identity also in the frame encoder"),
-                    ("body-student-finetuned", "REWIND student fine-tuned as that one, without the path (control)"))
+                    ("body-student-finetuned", "REWIND student fine-tuned as that one, without the path (control)"),
+                    ("body-student-onestep-distilled", f"REWIND student fine-tuned as the control, {ONE_STEP_TARGET}"))
 
 
 def _exemplar_rows(directory: Path, variants: list[tuple[str, str]]):

@@ -134,11 +134,14 @@ def test_the_benchmarks_write_their_tables_with_the_command(workspace):
 def test_the_one_step_rows_sample_the_teachers_networks_once(workspace):
     import shutil
 
-    from cli.benchmark_cmd import ONE_STEP_LABEL
+    from cli.benchmark_cmd import ONE_STEP_LABEL, ONE_STEP_TARGET
 
     checkpoints = _student_checkpoints(workspace, "one-step-checkpoints")
     for name in ("body-teacher", "hand-teacher", "hand-separate"):  # 10-step diffusion models
         shutil.copy(checkpoints / f"{name.split('-')[0]}-student.pt", checkpoints / f"{name}.pt")
+    # the students distilled towards the one-step estimate, here the students themselves
+    shutil.copy(checkpoints / "body-student.pt", checkpoints / "body-student-onestep-distilled.pt")
+    shutil.copy(checkpoints / "hand-student.pt", checkpoints / "hand-student-separate-onestep-distilled.pt")
     prefix = workspace / "one-step-ablation"
     argv = ["benchmark", "ablation", "--data", str(workspace / "data"), "--checkpoints", str(checkpoints),
             "--split", "val", "--seeds", "1", "--out", str(prefix)]
@@ -147,6 +150,10 @@ def test_the_one_step_rows_sample_the_teachers_networks_once(workspace):
     ten, one = rows["Multi-Step (10-step teacher)"], rows["One step of the 10-step teacher (k = K, no distillation)"]
     assert one["mpjpe_body"] != pytest.approx(ten["mpjpe_body"], abs=1e-3)
     assert rows[ONE_STEP_LABEL]["mpjpe_body"] == pytest.approx(one["mpjpe_body"], abs=0.01)
+    pair, student = rows[f"REWIND with both students {ONE_STEP_TARGET} (Sep. Body-Hand hands)"], rows[
+        "REWIND (distilled one-step student)"]
+    assert (pair["mpjpe_body"], pair["mpjpe_hand"]) == pytest.approx((student["mpjpe_body"], student["mpjpe_hand"]),
+                                                                     abs=0.01)
 
 
 def test_the_length_table_puts_the_mean_pose_beside_the_student_tracked_whole_and_in_pieces(workspace):
