@@ -72,7 +72,7 @@ def add_parser(sub) -> None:
 
     distill = sub.add_parser(
         "distill",
-        help="distill a teacher into a one-step student (SDS)",
+        help="distill a teacher into a one-step student (SDS, or towards its one-step estimate)",
         description=(
             "Train a one-step student at k = K with the teacher's losses plus the SDS distillation "
             "loss: the student's output, re-noised to a small step, is denoised by the frozen teacher "

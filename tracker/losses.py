@@ -37,6 +37,7 @@ def foot(part: str, pred: torch.Tensor, gt_world: torch.Tensor, frames: torch.Te
 
 
 def distill(student: torch.Tensor, teacher_denoised: torch.Tensor) -> torch.Tensor:
-    """SDS: pull the student's one-step output towards what the frozen teacher makes of
-    it after re-noising (the teacher's output carries no gradient)."""
+    """Pull the student's one-step output towards the frozen teacher's (which carries no
+    gradient): SDS's denoising of the student's output re-noised, or the teacher's own
+    one-step estimate (`TrainConfig.distill_target`)."""
     return simple(student, teacher_denoised.detach())
