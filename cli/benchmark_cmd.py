@@ -32,8 +32,9 @@ def add_parser(sub) -> None:
     which = p.add_subparsers(dest="benchmark", metavar="WHICH", required=True)
     tables = {
         "table1": ("Table 1a: baselines, REWIND and the identity priors (mean over seeds)",
-                   "Every row of the paper's Table 1a that the checkpoints allow: per-frame baselines, REWIND "
-                   "without a prior, + Height / + Shape / + Bone lengths (their own checkpoints), + Exemplar "
+                   "Every row of the paper's Table 1a that the checkpoints allow: per-frame baselines, REWIND's "
+                   "student (the pair `rewind track --model student` runs, where the folder has it) and "
+                   "10-step teacher without a prior, + Height / + Shape / + Bone lengths (their own checkpoints), + Exemplar "
                    "(the exemplars enrolment made from photos of each clip's exemplar poses, when the split has "
                    "them from `python -m benchmarks.enrolled_exemplars`; else ground-truth exemplars with "
                    f"{100 * EXEMPLAR_NOISE_M:.0f} cm noise standing in) and + Exemplar-dagger (ground-truth "
@@ -64,7 +65,7 @@ def add_parser(sub) -> None:
                       "checkpoints have them.",
                       "test"),
         "length": ("length generalisation: 1960-frame sequences against 196-frame pieces of them",
-                   "The REWIND student on the test_long split: each 1960-frame sequence tracked whole, and the "
+                   "The REWIND student (as table1's) on the test_long split: each 1960-frame sequence tracked whole, and the "
                    "same sequence tracked as ten independent 196-frame pieces; the model never sees absolute "
                    "time, so the errors should match.", None),
     }
@@ -121,6 +122,16 @@ def _cascade(directory: Path, body_name: str, hand_name: str | None, hand_requir
                   steps or (hinfo or {}).get("sample_steps", 10), **kw)
 
 
+def _student_names(directory: Path) -> tuple[str, str]:
+    """The body and hand checkpoint names of `directory`'s student cascade: the pair
+    `--model student` runs (tracker.pipeline.STUDENT_MODELS) where the folder has its body
+    model, else the SDS-distilled `body-student` and `hand-student` (as the synthetic-motion
+    folder ships)."""
+    from tracker.pipeline import STUDENT_MODELS
+
+    return STUDENT_MODELS if (directory / f"{STUDENT_MODELS[0]}.pt").is_file() else ("body-student", "hand-student")
+
+
 def _one_step(directory: Path, **kw):
     """The shipped `onestep` cascade (tracker.pipeline.ONE_STEP_MODELS, one step each)."""
     from tracker.pipeline import MODEL_STEPS, ONE_STEP_MODELS
@@ -173,9 +184,9 @@ def _table1_rows(directory: Path, enrolled: bool = False):
 
     return [("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
             ("Per-frame regression", _cascade(directory, "perframe-joint", None, deterministic=True)),
-            ("REWIND (one-step student)", _cascade(directory, "body-student", "hand-student")),
+            ("REWIND (one-step student)", _cascade(directory, *_student_names(directory))),
             ("REWIND teacher (10 steps)", _cascade(directory, "body-teacher", "hand-teacher")),
-            *_prior_rows(directory, "body-student", "hand-student", enrolled),
+            *_prior_rows(directory, *_student_names(directory), enrolled),
             (ONE_STEP_LABEL, _one_step(directory)),
             *((f"{ONE_STEP_LABEL} {label}", method) for label, method in
               _exemplar_prior_rows(directory, *ONE_STEP_MODELS, enrolled, steps=MODEL_STEPS["onestep"]))]
@@ -252,7 +263,7 @@ LENGTH_PIECE = 196
 def _length_rows(directory: Path):
     """The student on the 1960-frame sequences tracked whole, and on the same sequences
     tracked as ten independent 196-frame pieces (same motions: only the length differs)."""
-    return [(f"REWIND student, {how}", _cascade(directory, "body-student", "hand-student"), "test_long", piece)
+    return [(f"REWIND student, {how}", _cascade(directory, *_student_names(directory)), "test_long", piece)
             for how, piece in ((f"{LENGTH_PIECE}-frame pieces", LENGTH_PIECE), ("1960 frames whole", None))]
 
 
@@ -369,7 +380,7 @@ def run_speed(args: argparse.Namespace) -> int:
     rig = default_rig()
     detections, poses = synthetic_stream(args.frames)
     results = {}
-    cascades = {"student": _cascade(directory, "body-student", "hand-student", hand_required=True),
+    cascades = {"student": _cascade(directory, *_student_names(directory), hand_required=True),
                 "onestep": _one_step(directory, hand_required=True),
                 "teacher": _cascade(directory, "body-teacher", "hand-teacher", hand_required=True)}
     for name, method in cascades.items():
@@ -415,7 +426,7 @@ def _end_to_end(clip_dir: str, directory: Path) -> dict:
     from tracker.inference import Tracker
 
     clip = load_clip(clip_dir)
-    method = _cascade(directory, "body-student", "hand-student", hand_required=True)
+    method = _cascade(directory, *_student_names(directory), hand_required=True)
     if method is None or clip.images is None:
         return {"missing": "student checkpoints or clip images"}
     frontend = EgoFrontEnd.load()

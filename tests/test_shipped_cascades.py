@@ -25,9 +25,13 @@ def test_the_onestep_cascade_tracking_images_is_its_pair_fine_tuned_on_the_front
     assert (onestep.body_steps, onestep.hand_steps) == (1, 1) and not onestep.hand.config.upper_condition
 
 
-def test_tracking_given_keypoints_takes_the_student_trained_on_real_motion():
+def test_tracking_given_keypoints_takes_the_students_distilled_towards_the_one_step_estimate():
+    from tracker.pipeline import shipped_cascade
+
     assert shipped_checkpoints("student", None, "keypoints") == (
-        SHIPPED / "body-student.pt", SHIPPED / "hand-student.pt")
+        SHIPPED / "body-student-onestep-distilled.pt", SHIPPED / "hand-student-separate-onestep-distilled.pt")
+    student = shipped_cascade("student", "exemplar")
+    assert (student.body_steps, student.hand_steps) == (1, 1) and not student.hand.config.upper_condition
     assert shipped_checkpoints("teacher", "none", "images") == (
         SHIPPED / "body-teacher.pt", SHIPPED / "hand-teacher.pt")
 

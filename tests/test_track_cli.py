@@ -271,3 +271,12 @@ def test_the_priors_table_compares_each_prior_in_the_regression_family(workspace
     assert unconditioned["seeds"] == 1 and rows["+ Height"]["seeds"] == 1  # regression draws no noise
     assert dagger["mpjpe_body"] != unconditioned["mpjpe_body"]  # the exemplars reach the model
     assert rows["+ Shape"]["missing"] == "no checkpoint"
+
+
+def test_the_student_rows_run_the_pair_that_model_student_runs_where_the_folder_ships_it(tmp_path):
+    from cli.benchmark_cmd import _student_names
+    from tracker.pipeline import STUDENT_MODELS
+
+    assert _student_names(tmp_path) == ("body-student", "hand-student")  # the synthetic-motion folder's
+    (tmp_path / f"{STUDENT_MODELS[0]}.pt").write_bytes(b"")
+    assert _student_names(tmp_path) == STUDENT_MODELS  # its hand model may be missing (a second seed's folder)
