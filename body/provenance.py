@@ -6,17 +6,21 @@ import hashlib
 import subprocess
 from pathlib import Path
 
+RESULTS = "benchmarks/results"  # the benchmarks' reports, relative to the checkout's root
+
 
 def code_version(root: Path | None = None) -> str:
     """The git commit of the checkout at `root` (default: this one), with "+dirty" where
     its tracked files differ from that commit, so that a result made by uncommitted code
-    does not pass for the commit's; "unknown" outside a checkout (an installed wheel)."""
+    does not pass for the commit's; "unknown" outside a checkout (an installed wheel).
+    Results written under RESULTS are outputs, not code: one benchmark's fresh results do
+    not mark the next one's as made by uncommitted code."""
     def git(*args: str) -> str:
         return subprocess.run(["git", *args], capture_output=True, text=True, check=True,
                               cwd=root or Path(__file__).resolve().parent).stdout.strip()
 
     try:
-        changed = git("status", "--porcelain", "--untracked-files=no")
+        changed = git("status", "--porcelain", "--untracked-files=no", "--", ":(top)", f":(top,exclude){RESULTS}")
         return git("rev-parse", "HEAD") + ("+dirty" if changed else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"

@@ -157,7 +157,9 @@ def add_parser(sub) -> None:
                             "exemplar with a profile)")
     track.add_argument("--model", default="student",
                        help="student or teacher (the shipped cascades: body and hand model of the --prior; the "
-                            "student tracking images is the pair fine-tuned on the image front-end's detections), "
+                            "student's pair (no prior or the exemplars) was distilled towards the teacher's one-step "
+                            "estimate, its hand model reading no upper body, and tracking images it is the pair "
+                            "fine-tuned on the image front-end's detections), "
                             "onestep (the teacher's body network and the hand network trained without the upper "
                             "body, each sampled in one step: the most accurate on real motion, exemplar prior or "
                             "none; from images its pair fine-tuned on the front-end's detections), perframe, "
