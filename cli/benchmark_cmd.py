@@ -34,7 +34,8 @@ def add_parser(sub) -> None:
         "table1": ("Table 1a: baselines, REWIND and the identity priors (mean over seeds)",
                    "Every row of the paper's Table 1a that the checkpoints allow: per-frame baselines, REWIND's "
                    "student (the pair `rewind track --model student` runs, where the folder has it) and "
-                   "10-step teacher without a prior, + Height / + Shape / + Bone lengths (their own checkpoints), + Exemplar "
+                   "10-step teacher without a prior, + Height / + Shape / + Bone lengths (their own "
+                   "checkpoints), + Exemplar "
                    "(the exemplars enrolment made from photos of each clip's exemplar poses, when the split has "
                    "them from `python -m benchmarks.enrolled_exemplars`; else ground-truth exemplars with "
                    f"{100 * EXEMPLAR_NOISE_M:.0f} cm noise standing in) and + Exemplar-dagger (ground-truth "
@@ -65,9 +66,9 @@ def add_parser(sub) -> None:
                       "checkpoints have them.",
                       "test"),
         "length": ("length generalisation: 1960-frame sequences against 196-frame pieces of them",
-                   "The REWIND student (as table1's) on the test_long split: each 1960-frame sequence tracked whole, and the "
-                   "same sequence tracked as ten independent 196-frame pieces; the model never sees absolute "
-                   "time, so the errors should match.", None),
+                   "The REWIND student (as table1's) on the test_long split: each 1960-frame sequence "
+                   "tracked whole, and the same sequence tracked as ten independent 196-frame pieces; the "
+                   "model never sees absolute time, so the errors should match.", None),
     }
     for name, (help_text, description, split) in tables.items():
         table = which.add_parser(name, help=help_text, description=description)
@@ -182,11 +183,12 @@ def _table1_rows(directory: Path, enrolled: bool = False):
     from tracker.evaluation import Method
     from tracker.pipeline import MODEL_STEPS, ONE_STEP_MODELS
 
+    student = _student_names(directory)
     return [("Triangulation (per-frame)", Method("triangulate", deterministic=True)),
             ("Per-frame regression", _cascade(directory, "perframe-joint", None, deterministic=True)),
-            ("REWIND (one-step student)", _cascade(directory, *_student_names(directory))),
+            ("REWIND (one-step student)", _cascade(directory, *student)),
             ("REWIND teacher (10 steps)", _cascade(directory, "body-teacher", "hand-teacher")),
-            *_prior_rows(directory, *_student_names(directory), enrolled),
+            *_prior_rows(directory, *student, enrolled),
             (ONE_STEP_LABEL, _one_step(directory)),
             *((f"{ONE_STEP_LABEL} {label}", method) for label, method in
               _exemplar_prior_rows(directory, *ONE_STEP_MODELS, enrolled, steps=MODEL_STEPS["onestep"]))]
@@ -200,6 +202,8 @@ def _regression_prior_rows(directory: Path, enrolled: bool = False):
 
 
 def _ablation_rows(directory: Path):
+    from tracker.pipeline import STUDENT_MODELS
+
     return [("No Diffusion (regression)", _cascade(directory, "body-nodiffusion", "hand-nodiffusion", deterministic=True)),
             ("Joint Body-Hand (one model, distilled)", _cascade(directory, "joint-student", None)),
             ("Sep. Body-Hand (hands without the upper body, 10-step teacher)",
@@ -209,9 +213,9 @@ def _ablation_rows(directory: Path):
             ("Sep. Body-Hand (hands without the upper body, 10-step teacher sampled in one step)",
              _cascade(directory, "body-student", "hand-separate", hand_required=True, steps=1)),
             (f"Sep. Body-Hand (hands without the upper body, {ONE_STEP_TARGET})",
-             _cascade(directory, "body-student", "hand-student-separate-onestep-distilled", hand_required=True)),
+             _cascade(directory, "body-student", STUDENT_MODELS[1], hand_required=True)),
             (f"REWIND with both students {ONE_STEP_TARGET} (Sep. Body-Hand hands)",
-             _cascade(directory, "body-student-onestep-distilled", "hand-student-separate-onestep-distilled")),
+             _cascade(directory, *STUDENT_MODELS)),
             ("No Diffusion Distill. (one step, no teacher)", _cascade(directory, "body-onestep", "hand-onestep")),
             ("REWIND (distilled one-step student)", _cascade(directory, "body-student", "hand-student")),
             ("REWIND, hand student trained on noisy upper bodies",
