@@ -1,5 +1,7 @@
 """Streaming latency of student cascades by width, beside the earlier shipped student (the
-synthetic-motion cascade of `tracker/checkpoints/`, width 32), in one run.
+synthetic-motion cascade of `tracker/checkpoints/`, width 32), in one run; `--hand-blocks`
+also measures hand models deeper than the paper's one Graph Transformer block (finger
+articulation is where the student trails its teacher, which has two).
 
 The student's size is bounded by speed: its streaming median (body and hand models, one
 network step each, one torch thread, as `rewind track` streams) must stay within
@@ -8,7 +10,7 @@ network step each, one torch thread, as `rewind track` streams) must stay within
 depend on their values. Each width is measured twice, interleaved with the shipped
 student, and the medians of both rounds are reported.
 
-    python -m benchmarks.student_speed [--dims 32,64,128,256] [--frames 300] [--out FILE]
+    python -m benchmarks.student_speed [--dims 32,64,128,256] [--hand-blocks 1,2] [--frames 300] [--out FILE]
 """
 
 from __future__ import annotations
@@ -35,40 +37,45 @@ def streaming_median_ms(body: Denoiser, hand: Denoiser, detections: torch.Tensor
     return statistics.median(streaming_latencies_ms(Tracker(body, hand, default_rig(), 1, 1), detections, poses))
 
 
-def student(dim: int) -> tuple[Denoiser, Denoiser]:
-    """An untrained student cascade of width `dim` (the paper's student layout otherwise)."""
-    size = dict(dim=dim, graph_blocks=1, graph_heads=2, temporal_layers=1, temporal_heads=2, window=8)
-    return (Denoiser(DenoiserConfig(part="body", prior="exemplar", **size)).eval(),
-            Denoiser(DenoiserConfig(part="hand", **size)).eval())
+def student(dim: int, hand_blocks: int = 1) -> tuple[Denoiser, Denoiser]:
+    """An untrained student cascade of width `dim`, its hand model with `hand_blocks` Graph
+    Transformer blocks (the paper's student layout otherwise)."""
+    size = dict(dim=dim, graph_heads=2, temporal_layers=1, temporal_heads=2, window=8)
+    return (Denoiser(DenoiserConfig(part="body", prior="exemplar", graph_blocks=1, **size)).eval(),
+            Denoiser(DenoiserConfig(part="hand", graph_blocks=hand_blocks, **size)).eval())
 
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--dims", default="32,64,128,256", help="student widths to measure")
+    p.add_argument("--hand-blocks", default="1", help="Graph Transformer blocks of the hand models to measure")
     p.add_argument("--frames", type=int, default=300)
     p.add_argument("--out", default="benchmarks/results/student_speed.json")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     detections, poses = synthetic_stream(args.frames)
     shipped = (load_checkpoint(SYNTHETIC / "body-student.pt")[0], load_checkpoint(SYNTHETIC / "hand-student.pt")[0])
-    dims = [int(d) for d in args.dims.split(",")]
+    layouts = [(int(d), int(b)) for d in args.dims.split(",") for b in args.hand_blocks.split(",")]
     rounds = []
     for _ in range(2):
         base = streaming_median_ms(*shipped, detections, poses)
-        rounds.append({"shipped": base, **{d: streaming_median_ms(*student(d), detections, poses) for d in dims}})
+        rounds.append({"shipped": base, **{layout: streaming_median_ms(*student(*layout), detections, poses)
+                                           for layout in layouts}})
     base = statistics.median(r["shipped"] for r in rounds)
     rows = []
-    for d in dims:
-        ms = statistics.median(r[d] for r in rounds)
-        ratio = statistics.median(r[d] / r["shipped"] for r in rounds)
-        rows.append({"dim": d, "parameters": sum(p.numel() for m in student(d) for p in m.parameters()),
+    for d, b in layouts:
+        ms = statistics.median(r[d, b] for r in rounds)
+        ratio = statistics.median(r[d, b] / r["shipped"] for r in rounds)
+        rows.append({"dim": d, "hand_graph_blocks": b,
+                     "parameters": sum(p.numel() for m in student(d, b) for p in m.parameters()),
                      "streaming_ms_median": round(ms, 2), "over_shipped": round(ratio, 2),
                      "within_limits": ms <= MAX_MS and ratio <= MAX_RATIO})
-        print(f"dim {d}: {ms:.2f} ms per frame, {ratio:.2f}x the shipped student")
+        print(f"dim {d}, hand blocks {b}: {ms:.2f} ms per frame, {ratio:.2f}x the shipped student")
     shipped_dim = shipped[0].config.dim
     print(f"shipped student (dim {shipped_dim}): {base:.2f} ms per frame")
     write_report(args.out, {"benchmark": "student_speed", "command": "python -m benchmarks.student_speed "
-                            f"--dims {args.dims} --frames {args.frames}", "limits": {"ms": MAX_MS, "ratio": MAX_RATIO},
+                            f"--dims {args.dims} --hand-blocks {args.hand_blocks} --frames {args.frames}",
+                            "limits": {"ms": MAX_MS, "ratio": MAX_RATIO},
                             "shipped": {"dim": shipped_dim, "streaming_ms_median": round(base, 2)}, "rows": rows})
     return 0
 

@@ -126,7 +126,10 @@ run body-student-finetuned 4000 0.6 distill --teacher "$SHIP/body-teacher.pt" --
 # SDS's re-noised draw: the Sep. Body-Hand hand student and the body student fine-tuned from
 # their SDS selves at lr 2e-4, as the fine-tunes above. The hand's 3,000 steps are planned in
 # 0.9 h from the 1.03 s per step its SDS run took; the body's 4,000 in 0.6 h as above.
-run hand-student-separate-onestep-distilled 3000 0.9 distill --teacher "$SHIP/hand-separate.pt" --size paper-student --lr 2e-4 --init "$SHIP/hand-student-separate.pt" --distill-target one-step
+# The hand's 0.9 h ran out at step 2,959 (1.06 s per step), its validation still falling and
+# its raised late loss weights not yet run: replanned there, before any late step, to 5,000
+# steps in 1.8 h (the 2,041 more at up to 1.5 s per step).
+run hand-student-separate-onestep-distilled 5000 1.8 distill --teacher "$SHIP/hand-separate.pt" --size paper-student --lr 2e-4 --init "$SHIP/hand-student-separate.pt" --distill-target one-step
 run body-student-onestep-distilled 4000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --init "$SHIP/body-student.pt" --distill-target one-step
 # The hand student fine-tuned on noisy upper bodies (a 3 cm offset per window and keypoint,
 # like the body model's errors in the cascade), from the true-upper hand student: kept only if
