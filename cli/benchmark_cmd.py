@@ -35,9 +35,9 @@ def add_parser(sub) -> None:
                    "Every row of the paper's Table 1a that the checkpoints allow: per-frame baselines, REWIND's "
                    "student (the pair `rewind track --model student` runs, where the folder has it) and "
                    "10-step teacher without a prior, + Height / + Shape / + Bone lengths (their own "
-                   "checkpoints), + Exemplar "
-                   "(the exemplars enrolment made from photos of each clip's exemplar poses, when the split has "
-                   "them from `python -m benchmarks.enrolled_exemplars`; else ground-truth exemplars with "
+                   "checkpoints), + Exemplar (the exemplars enrolment made from photos of each clip's "
+                   "exemplar poses, when the split has them from `python -m benchmarks.enrolled_exemplars`; "
+                   "else ground-truth exemplars with "
                    f"{100 * EXEMPLAR_NOISE_M:.0f} cm noise standing in) and + Exemplar-dagger (ground-truth "
                    "exemplars), then the one-step cascade (`rewind track --model onestep`) without a prior "
                    "and with the exemplars. Rows without a checkpoint are listed as missing.", "test"),

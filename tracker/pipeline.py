@@ -5,12 +5,12 @@ and the benchmarks share.
 exemplar model also runs without one) and a hand model. The student's pair
 (STUDENT_MODELS) was distilled towards the teacher's one-step estimate, and its hand model
 is the Sep. Body-Hand one, estimated without the upper body: on real motion that pair is
-4.6 mm body and 4.0 mm hand ahead of the paper's SDS-distilled cascade (`body-student`,
+4.6 mm body and 4.6 mm hand ahead of the paper's SDS-distilled cascade (`body-student`,
 `hand-student`, which stays shipped; benchmarks/results/real-motion/ablation.md).
 `onestep` is the teacher's body network and the hand network trained without the upper
 body (the Sep. Body-Hand row), each sampled in a single step from pure noise (k = K):
-their estimate of the clean motion, with no distillation. On real motion it is more accurate than both the distilled student
-and the 10-step teacher, and faster than the student
+their estimate of the clean motion, with no distillation. On real motion it is more
+accurate than both the distilled student and the 10-step teacher, and faster than the student
 (benchmarks/results/real-motion/table1-test.md). Without a prior or with the
 exemplars they are the models trained on real motion capture
 (`tracker/checkpoints/real-motion/`, scripts/train_real_motion.sh), and the student
