@@ -25,6 +25,9 @@ def _training_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--window", type=int, default=50, help="frames per training window (default 50, as the paper)")
     p.add_argument("--lr", type=float, default=5e-4, help="Adam learning rate (the paper's 5e-5 suits 2M steps)")
+    p.add_argument("--lr-decay", choices=("constant", "cosine"), default="constant",
+                   help="learning-rate schedule: constant (default), or cosine, a half cosine from --lr to 0 over "
+                        "the planned --steps (a fine-tune's annealed end)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--validate-every", type=int, default=250, metavar="N")
     p.add_argument("--budget-hours", type=float, metavar="H",
@@ -187,7 +190,7 @@ def _train_config(args, one_step: bool):
     if not (Path(args.data) / "train").is_dir():
         raise CommandError(f"--data {args.data}: no train split; build one with `rewind synth dataset`")
     return TrainConfig(data=args.data, window=args.window, batch_size=args.batch_size, steps=args.steps,
-                       learning_rate=args.lr, seed=args.seed, validate_every=args.validate_every,
+                       learning_rate=args.lr, lr_decay=args.lr_decay, seed=args.seed, validate_every=args.validate_every,
                        checkpoint_every=args.validate_every, one_step=one_step, budget_hours=args.budget_hours,
                        upper_noise_m=args.upper_noise, upper_from=args.upper_from)
 

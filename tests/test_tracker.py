@@ -319,6 +319,22 @@ def test_the_one_step_target_is_the_teachers_own_estimate_at_k_max_from_the_stud
         TrainConfig(distill_target="mean")
 
 
+def test_a_cosine_decay_anneals_the_rate_to_zero_and_the_late_stage_scales_it_further():
+    from tracker.config import LossWeights, TrainConfig
+
+    late = LossWeights(late_fraction=0.1, late_lr_scale=0.1)
+    constant = TrainConfig(steps=100, learning_rate=1e-3, losses=late)
+    cosine = TrainConfig(steps=100, learning_rate=1e-3, lr_decay="cosine", losses=late)
+    assert constant.learning_rate_at(0) == constant.learning_rate_at(89) == pytest.approx(1e-3)
+    assert constant.learning_rate_at(90) == pytest.approx(1e-4)  # the late stage, the last 10 steps
+    assert cosine.learning_rate_at(0) == pytest.approx(1e-3)
+    assert cosine.learning_rate_at(50) == pytest.approx(5e-4)  # half-way down the half cosine
+    assert cosine.learning_rate_at(89) < cosine.learning_rate_at(50)
+    assert cosine.learning_rate_at(90) == pytest.approx(0.1 * 1e-3 * 0.5 * (1 + np.cos(0.9 * np.pi)))
+    with pytest.raises(ValueError, match="lr_decay"):
+        TrainConfig(lr_decay="linear")
+
+
 @pytest.mark.slow
 def test_a_run_stops_when_its_cpu_budget_is_spent_and_says_so(anny_body, tmp_path):
     import json

@@ -3,6 +3,7 @@ checkpoint so that a model is rebuilt from its file alone."""
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
@@ -95,6 +96,7 @@ class LossWeights:
 
 
 DISTILL_TARGETS = ("sds", "one-step")
+LR_DECAYS = ("constant", "cosine")
 
 
 @dataclass(frozen=True)
@@ -104,6 +106,10 @@ class TrainConfig:
     batch_size: int = 32
     steps: int = 2000
     learning_rate: float = 5e-5
+    # "constant", or "cosine": the rate falls on a half cosine from `learning_rate` at step 0
+    # to 0 at `steps` (an annealed end, where a constant rate leaves the weights circling
+    # the minimum of a noisy loss)
+    lr_decay: str = "constant"
     seed: int = 0
     validate_every: int = 250
     checkpoint_every: int = 250
@@ -132,6 +138,18 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.distill_target not in DISTILL_TARGETS:
             raise ValueError(f"distill_target {self.distill_target!r}: one of {DISTILL_TARGETS}")
+        if self.lr_decay not in LR_DECAYS:
+            raise ValueError(f"lr_decay {self.lr_decay!r}: one of {LR_DECAYS}")
+
+    def learning_rate_at(self, step: int) -> float:
+        """The learning rate of optimiser step `step` (0-based): the decay, then the late
+        stage's scale while the raised loss weights apply."""
+        lr = self.learning_rate
+        if self.lr_decay == "cosine":
+            lr *= 0.5 * (1 + math.cos(math.pi * min(step, self.steps) / max(1, self.steps)))
+        if step >= self.steps * (1 - self.losses.late_fraction):
+            lr *= self.losses.late_lr_scale
+        return lr
 
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)

@@ -256,10 +256,9 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
             if step >= config.steps or seconds >= budget_s:
                 break
             model.train()
-            if step >= config.steps * (1 - config.losses.late_fraction):
-                # the raised velocity and foot weights need a gentler step
-                for group in optimiser.param_groups:
-                    group["lr"] = config.learning_rate * config.losses.late_lr_scale
+            # the decay, and the gentler step the raised late velocity and foot weights need
+            for group in optimiser.param_groups:
+                group["lr"] = config.learning_rate_at(step)
             terms = training_losses(wrapped, batch_inputs(batch, rig, model_config, config.upper_from), schedule, config, step, teacher)
             optimiser.zero_grad()
             terms["total"].backward()
