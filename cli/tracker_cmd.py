@@ -90,6 +90,9 @@ def add_parser(sub) -> None:
                          help="sds (default, the paper): the teacher's denoising of the student's output re-noised "
                               "to a small step; one-step: the teacher's own estimate at k = K from the student's "
                               "noise, the mean of its samples")
+    distill.add_argument("--prior", choices=PRIORS,
+                         help="the student's identity prior in place of the teacher's (the teacher still reads its "
+                              "own); with --init from a student of another prior, its prior encoder starts fresh")
     _training_flags(distill)
     distill.set_defaults(run=run_distill)
 
@@ -222,7 +225,7 @@ def run_distill(args: argparse.Namespace) -> int:
 
     teacher, _ = load_checkpoint(args.teacher)
     model = replace(teacher.config, **SIZES[args.size] | ({"dim": args.dim} if args.dim else {}),
-                    frame_identity=args.frame_identity)
+                    frame_identity=args.frame_identity, prior=args.prior or teacher.config.prior)
     config = replace(_train_config(args, one_step=True), distill_target=args.distill_target)
     checkpoint = train(args.out, model, config, teacher_path=args.teacher,
                        init_path=args.init)

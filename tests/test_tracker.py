@@ -123,7 +123,25 @@ def test_a_model_without_the_frame_identity_path_fine_tunes_into_one_with_it_unc
     with torch.no_grad():
         assert torch.equal(grown(x, obs, cam, k, prior=prior)[0], plain(x, obs, cam, k, prior=prior)[0])
     with pytest.raises(ValueError, match="another model"):
-        load_initial_weights(tiny(prior="bones", frame_identity=True), tmp_path / "plain.pt")
+        load_initial_weights(tiny(prior="exemplar", frame_identity=True, dim=64), tmp_path / "plain.pt")
+
+
+def test_a_model_fine_tunes_into_one_with_another_prior_whose_encoder_starts_fresh(tmp_path):
+    from tracker.train import load_initial_weights
+
+    exemplar = _styled(tiny(prior="exemplar", prior_dropout=0.3))
+    save_checkpoint(tmp_path / "exemplar.pt", exemplar)
+    bones = tiny(prior="bones", prior_dropout=0.3)
+    untouched = {key: value.clone() for key, value in bones.state_dict().items()}
+    load_initial_weights(bones, tmp_path / "exemplar.pt")
+    for key, value in bones.state_dict().items():
+        source = untouched if key.startswith("identity.encode.") else exemplar.state_dict()
+        assert torch.equal(value, source[key]), key
+    x, obs, cam, k, _ = inputs(exemplar)
+    with torch.no_grad():  # with the prior withheld (its null feature) the two are one function
+        assert torch.equal(bones(x, obs, cam, k)[0], exemplar(x, obs, cam, k)[0])
+    with pytest.raises(ValueError, match="another model"):
+        load_initial_weights(tiny(prior="none"), tmp_path / "exemplar.pt")
 
 
 def test_a_checkpoint_rebuilds_the_model_from_its_file_alone(tmp_path):
@@ -295,6 +313,27 @@ def test_the_distilling_teacher_reads_the_true_upper_body_whatever_the_student_r
     predicted = upper + 0.1
     assert terms(predicted, upper)[0] == terms(predicted, predicted)[0]  # the student reads its own
     assert terms(predicted, upper)[1] != terms(predicted, predicted)[1]  # the teacher the true one
+
+
+def test_a_distilling_teacher_reads_its_own_prior_when_the_student_has_another():
+    from tracker.config import TrainConfig
+    from tracker.train import training_losses
+
+    student, teacher = tiny(prior="height"), _styled(tiny(prior="exemplar", dim=64))
+    x, obs, cam, _, _ = inputs(student)
+    heights = torch.full((B, 1), 1.7)
+    batch = {"observations": obs, "camera": cam, "prior": heights, "target": x, "upper": None, "true_upper": None,
+             "keypoints": torch.zeros(B, T, 56, 3), "frames": torch.eye(4).repeat(B, T, 1, 1)}
+
+    def distill(seed: int) -> float:
+        exemplars = torch.as_tensor(_prior(seed).exemplars, dtype=torch.float32)[None].expand(B, -1, -1, -1)
+        out = training_losses(student, {**batch, "priors": {"height": heights, "exemplar": exemplars}},
+                              NoiseSchedule(), TrainConfig(one_step=True, distill_target="one-step"), 0, teacher,
+                              generator=torch.Generator().manual_seed(0))
+        return float(out["distill"].detach())
+
+    assert distill(0) == distill(0)
+    assert distill(0) != distill(1)  # the teacher's target moves with the exemplars, not the heights
 
 
 def test_the_one_step_target_is_the_teachers_own_estimate_at_k_max_from_the_students_noise():

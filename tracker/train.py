@@ -65,6 +65,8 @@ def batch_inputs(batch: dict[str, torch.Tensor], rig: StereoRig, config: Denoise
         "upper": upper,
         "true_upper": true_upper,
         "prior": batch[PRIOR_KEY[config.prior]].float() if config.prior != "none" else None,
+        # every prior the batch holds: a teacher conditioned on another prior reads its own
+        "priors": {kind: batch[key].float() for kind, key in PRIOR_KEY.items() if key in batch},
     }
 
 
@@ -143,7 +145,9 @@ def training_losses(model, inputs, schedule: NoiseSchedule, config: TrainConfig,
             noisy = schedule.add_noise(seen, teacher_k, torch.randn(target.shape, generator=generator))
         with torch.no_grad():
             # the teacher reads the true upper body: its fingers are the target, not its errors
-            teacher_inputs = {**inputs, "upper": inputs["true_upper"]}
+            teacher_prior = (inputs["prior"] if teacher.config.prior == net.config.prior
+                             else inputs["priors"].get(teacher.config.prior))  # None for "none"
+            teacher_inputs = {**inputs, "upper": inputs["true_upper"], "prior": teacher_prior}
             teacher_out = net.normalize(teacher.denormalize(denoise(teacher, teacher_inputs, noisy, teacher_k,
                                                                     withheld)[0]))
         terms["distill"] = w.distill * losses.distill(pred, teacher_out)
@@ -180,13 +184,21 @@ def validate(model: Denoiser, loader, rig: StereoRig, schedule: NoiseSchedule, s
 
 
 def load_initial_weights(model: Denoiser, init_path: str | Path) -> None:
-    """Fine-tuning's start: the weights of `init_path`, a checkpoint of the same model, or of
-    the same without the frame identity path, which then starts at zero (the same function)."""
+    """Fine-tuning's start: the weights of `init_path`, a checkpoint of the same model, of
+    the same without the frame identity path, which then starts at zero (the same function),
+    or of the same with another identity prior, whose encoder (`identity.encode`, the layers
+    that read the prior's own values) then starts fresh."""
     initial, _ = load_checkpoint(init_path)
-    if replace(initial.config, frame_identity=model.config.frame_identity) != model.config:
+    comparable = replace(initial.config, frame_identity=model.config.frame_identity)
+    new_prior = "none" not in (comparable.prior, model.config.prior) and comparable.prior != model.config.prior
+    if new_prior:
+        comparable = replace(comparable, prior=model.config.prior)
+    if comparable != model.config:
         raise ValueError(f"{init_path} holds another model ({initial.config}), not {model.config}")
-    missing, unexpected = model.load_state_dict(initial.state_dict(), strict=False)
-    if unexpected or any(not key.startswith("frame_identity.") for key in missing):
+    fresh = ("identity.encode.",) if new_prior else ()
+    weights = {key: value for key, value in initial.state_dict().items() if not (fresh and key.startswith(fresh))}
+    missing, unexpected = model.load_state_dict(weights, strict=False)
+    if unexpected or any(not key.startswith(("frame_identity.", *fresh)) for key in missing):
         raise ValueError(f"{init_path}: weights do not match the model (missing {missing}, unexpected {unexpected})")
 
 
