@@ -47,6 +47,13 @@ def add_parser(sub) -> None:
                    "body-nodiffusion is, with its prior in place of the exemplars), + Exemplar (enrolled, as in "
                    "table1) and + Exemplar-dagger: the priors compared where a model per prior is affordable.",
                    "test"),
+        "student-priors": ("Table 1a's identity priors in the student's family (fine-tunes of the student)",
+                           "The shipped body student fine-tuned once per prior, the same steps each "
+                           f"({STUDENT_PRIORS}-height, -shape, -bones: its prior encoder fresh, the rest from the "
+                           "student, distilled from the exemplar teacher), and once keeping its exemplars (the "
+                           f"control, {STUDENT_PRIORS}-exemplar): the control without a prior, + Height / + Shape / "
+                           "+ Bone lengths, then the control's + Exemplar (enrolled, as in table1) and "
+                           "+ Exemplar-dagger.", "test"),
         "ablation": ("Table 2: no diffusion, joint body-hand, one step without distillation, REWIND, multi-step",
                      "The paper's Table 2 rows, none of them using a prior: plain regression, one model for all "
                      "56 keypoints, a one-step model trained without a teacher, the distilled student and its "
@@ -147,12 +154,13 @@ def _mean_pose_method(data: Path):
     return Method("mean pose", deterministic=True, mean_pose=training_mean_pose(data))
 
 
-def _prior_rows(directory: Path, body: str, hand: str, enrolled: bool, **kw):
+def _prior_rows(directory: Path, body: str, hand: str, enrolled: bool, exemplar_body: str | None = None, **kw):
     """The identity-prior rows of one model family: + Height / + Shape / + Bone lengths (the
-    checkpoints `body`-height, -shape, -bones), then its exemplar rows."""
+    checkpoints `body`-height, -shape, -bones), then the exemplar rows of `exemplar_body`
+    (default `body` itself)."""
     rows = [(label, _cascade(directory, f"{body}-{prior}", hand, use_prior=True, **kw))
             for prior, label in (("height", "+ Height"), ("shape", "+ Shape"), ("bones", "+ Bone lengths"))]
-    return rows + _exemplar_prior_rows(directory, body, hand, enrolled, **kw)
+    return rows + _exemplar_prior_rows(directory, exemplar_body or body, hand, enrolled, **kw)
 
 
 def _exemplar_prior_rows(directory: Path, body: str, hand: str, enrolled: bool, **kw):
@@ -199,6 +207,20 @@ def _regression_prior_rows(directory: Path, enrolled: bool = False):
     diffusion teacher and student: each prior's model trained as body-nodiffusion is."""
     return [("No Diffusion, no prior", _cascade(directory, "body-nodiffusion", "hand-nodiffusion", deterministic=True)),
             *_prior_rows(directory, "body-nodiffusion", "hand-nodiffusion", enrolled, deterministic=True)]
+
+
+STUDENT_PRIORS = "body-student-prior"  # + -exemplar (the control), -height, -shape, -bones
+
+
+def _student_prior_rows(directory: Path, enrolled: bool = False):
+    """Table 1a's prior rows in the student's family: the shipped body student fine-tuned
+    the same steps once per prior (`STUDENT_PRIORS`-height, -shape, -bones, each with its
+    prior in place of the exemplars), and, keeping the exemplars, the control whose rows
+    are the no-prior and exemplar ones; each with the shipped hand student."""
+    hand = _student_names(directory)[1]
+    control = f"{STUDENT_PRIORS}-exemplar"
+    return [("REWIND student fine-tuned with its exemplars (the control), no prior", _cascade(directory, control, hand)),
+            *_prior_rows(directory, STUDENT_PRIORS, hand, enrolled, exemplar_body=control)]
 
 
 def _ablation_rows(directory: Path):
@@ -272,6 +294,7 @@ def _length_rows(directory: Path):
 
 
 TITLES = {"table1": "Table 1a", "priors": "Table 1a's priors in the No Diffusion family",
+          "student-priors": "Table 1a's priors in the student's family",
           "ablation": "Table 2: ablations", "exemplars": "Exemplar count",
           "length": "Length generalisation (196 vs 1960 frames)"}
 
@@ -285,6 +308,7 @@ def run_table(args: argparse.Namespace) -> int:
         enrolled = (Path(args.data) / args.split / "enrolled").is_dir()
         table = {"table1": lambda: _table1_rows(directory, enrolled),
                  "priors": lambda: _regression_prior_rows(directory, enrolled),
+                 "student-priors": lambda: _student_prior_rows(directory, enrolled),
                  "ablation": lambda: _ablation_rows(directory),
                  "exemplars": lambda: _exemplar_rows(directory, variants)}
         return [(label, method, args.split, None) for label, method in table[args.table]()]

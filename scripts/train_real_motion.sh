@@ -131,6 +131,19 @@ run body-student-finetuned 4000 0.6 distill --teacher "$SHIP/body-teacher.pt" --
 # steps in 1.8 h (the 2,041 more at up to 1.5 s per step).
 run hand-student-separate-onestep-distilled 5000 1.8 distill --teacher "$SHIP/hand-separate.pt" --size paper-student --lr 2e-4 --init "$SHIP/hand-student-separate.pt" --distill-target one-step
 run body-student-onestep-distilled 4000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --init "$SHIP/body-student.pt" --distill-target one-step
+# The shipped hand student annealed: 1,500 more steps distilled as it was, its rate falling on a
+# half cosine from 2e-4 to 0 (`--lr-decay cosine`). At its constant rate its validation sat at
+# 30.4-31.0 mm from step 2,500 to 4,500, and only the late stage's tenth of the rate (its last
+# 25 steps) moved it, to 29.5. Planned in 0.6 h from 1.1 s per step.
+run hand-student-separate-annealed 1500 0.6 distill --teacher "$SHIP/hand-separate.pt" --size paper-student --lr 2e-4 --lr-decay cosine --init "$SHIP/hand-student-separate-onestep-distilled.pt" --distill-target one-step
+# Table 1a's priors in the student's family (`rewind benchmark student-priors`): the shipped body
+# student fine-tuned once per prior, its prior encoder fresh (`--prior`), distilled towards the
+# exemplar teacher's one-step estimate (the teacher reading its own exemplars); and once keeping
+# its exemplars, the control that tells what a prior does from what the steps do. 2,000 steps
+# each at lr 2e-4 on a half cosine, planned in 0.35 h from 0.43 s per step.
+for prior in exemplar height shape bones; do
+  run "body-student-prior-$prior" 2000 0.35 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --lr-decay cosine --init "$SHIP/body-student-onestep-distilled.pt" --distill-target one-step --prior "$prior"
+done
 # The hand student fine-tuned on noisy upper bodies (a 3 cm offset per window and keypoint,
 # like the body model's errors in the cascade), from the true-upper hand student: kept only if
 # the cascade's hand MPJPE gains. 1,600 steps planned in 0.35 h from 0.70 s per step. It did

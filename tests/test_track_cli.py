@@ -273,6 +273,29 @@ def test_the_priors_table_compares_each_prior_in_the_regression_family(workspace
     assert rows["+ Shape"]["missing"] == "no checkpoint"
 
 
+def test_the_student_priors_table_sets_each_prior_beside_the_control_that_kept_the_exemplars(workspace):
+    import shutil
+
+    from cli.benchmark_cmd import STUDENT_PRIORS
+
+    checkpoints = workspace / "student-priors"
+    checkpoints.mkdir()
+    for prior in ("exemplar", "height"):
+        run = workspace / f"student-prior-{prior}"
+        assert _train(workspace, "--out", str(run), "--part", "body", "--prior", prior, "--prior-dropout", "0.3") == 0
+        shutil.copy(run / "model.pt", checkpoints / f"{STUDENT_PRIORS}-{prior}.pt")
+    prefix = workspace / "student-priors-table"
+    argv = ["benchmark", "student-priors", "--data", str(workspace / "data"), "--checkpoints", str(checkpoints),
+            "--split", "val", "--seeds", "1", "--out", str(prefix)]
+    assert rewind_main(argv) == 0
+    rows = {r["method"].removesuffix(" (body only: no hand model)"): r
+            for r in json.loads(prefix.with_suffix(".json").read_text())["rows"]}
+    control = rows["REWIND student fine-tuned with its exemplars (the control), no prior"]
+    assert rows["+ Height"]["mpjpe_body"] != control["mpjpe_body"]  # another model
+    assert rows["+ Exemplar-dagger (ground truth)"]["mpjpe_body"] != control["mpjpe_body"]  # the control's exemplars
+    assert rows["+ Bone lengths"]["missing"] == "no checkpoint"
+
+
 def test_the_student_rows_run_the_pair_that_model_student_runs_where_the_folder_ships_it(tmp_path):
     from cli.benchmark_cmd import _student_names
     from tracker.pipeline import STUDENT_MODELS
