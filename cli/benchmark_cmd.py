@@ -58,8 +58,8 @@ def add_parser(sub) -> None:
                      "The paper's Table 2 rows, none of them using a prior: plain regression, one model for all "
                      "56 keypoints, a one-step model trained without a teacher, the distilled student and its "
                      "10-step teacher; beside them, the hand model trained without the upper body (Sep. "
-                     "Body-Hand: 10 steps, distilled, sampled in one step, and distilled towards its one-step "
-                     "estimate), the students distilled towards their teachers' one-step estimates "
+                     "Body-Hand: 10 steps, distilled, sampled in one step, distilled towards its one-step "
+                     "estimate, and that annealed), the students distilled towards their teachers' one-step estimates "
                      "(`rewind distill --distill-target one-step`), the teacher sampled in one step, and the "
                      "one-step cascade (`rewind track --model onestep`).", "test"),
         "exemplars": ("the supplement's exemplar count: 5, 10 and 25 ground-truth exemplars",
@@ -235,6 +235,8 @@ def _ablation_rows(directory: Path):
             ("Sep. Body-Hand (hands without the upper body, 10-step teacher sampled in one step)",
              _cascade(directory, "body-student", "hand-separate", hand_required=True, steps=1)),
             (f"Sep. Body-Hand (hands without the upper body, {ONE_STEP_TARGET})",
+             _cascade(directory, "body-student", "hand-student-separate-onestep-distilled", hand_required=True)),
+            (f"Sep. Body-Hand (hands without the upper body, {ONE_STEP_TARGET}, then annealed)",
              _cascade(directory, "body-student", STUDENT_MODELS[1], hand_required=True)),
             (f"REWIND with both students {ONE_STEP_TARGET} (Sep. Body-Hand hands)",
              _cascade(directory, *STUDENT_MODELS)),

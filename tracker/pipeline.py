@@ -45,7 +45,7 @@ MEAN_POSE = SHIPPED / "mean-pose.json"
 BASELINES = ("triangulate", "mean-pose")  # no network
 MODELS = ("student", "onestep", "teacher", "perframe", *BASELINES)
 ONE_STEP_MODELS = ("body-teacher", "hand-separate")  # what `onestep` samples in one step
-STUDENT_MODELS = ("body-student-onestep-distilled", "hand-student-separate-onestep-distilled")  # `student`'s
+STUDENT_MODELS = ("body-student-onestep-distilled", "hand-student-separate-annealed")  # `student`'s
 # the pairs fine-tuned on the image front-end's detections, which track from images
 IMAGES_MODELS = {"student": ("body-student-images", "hand-student-images"),
                  "onestep": ("body-teacher-images", "hand-separate-images")}
