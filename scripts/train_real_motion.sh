@@ -141,10 +141,11 @@ run hand-student-separate-annealed 1500 0.6 distill --teacher "$SHIP/hand-separa
 # exemplar teacher's one-step estimate (the teacher reading its own exemplars); and once keeping
 # its exemplars, the control that tells what a prior does from what the steps do. 2,000 steps
 # each at lr 2e-4 on a half cosine, planned in 0.35 h from 0.43 s per step alone; on one
-# thread beside the benchmarks they take 0.7 s, and the control's 0.35 h ran out at step
+# thread beside the benchmarks they took 0.7 s, and the control's 0.35 h ran out at step
 # 1,973, before its late steps: replanned there to 0.6 h, before any of the others started.
+# (The control and + Height's first 1,000 steps trained on one thread, the rest on both.)
 for prior in exemplar height shape bones; do
-  THREADS=1 run "body-student-prior-$prior" 2000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --lr-decay cosine --init "$SHIP/body-student-onestep-distilled.pt" --distill-target one-step --prior "$prior"
+  run "body-student-prior-$prior" 2000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --lr-decay cosine --init "$SHIP/body-student-onestep-distilled.pt" --distill-target one-step --prior "$prior"
 done
 # The hand student fine-tuned on noisy upper bodies (a 3 cm offset per window and keypoint,
 # like the body model's errors in the cascade), from the true-upper hand student: kept only if
