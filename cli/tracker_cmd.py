@@ -7,7 +7,7 @@ import time
 from pathlib import Path
 
 from cli.common import CommandError, print_json
-from tracker.config import DISTILL_TARGETS, PRIORS
+from tracker.config import DISTILL_TARGETS, LR_DECAYS, PRIORS
 
 # Sizes that train on a laptop CPU; the paper's sizes stay available.
 SIZES = {
@@ -25,7 +25,7 @@ def _training_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--batch-size", type=int, default=32)
     p.add_argument("--window", type=int, default=50, help="frames per training window (default 50, as the paper)")
     p.add_argument("--lr", type=float, default=5e-4, help="Adam learning rate (the paper's 5e-5 suits 2M steps)")
-    p.add_argument("--lr-decay", choices=("constant", "cosine"), default="constant",
+    p.add_argument("--lr-decay", choices=LR_DECAYS, default="constant",
                    help="learning-rate schedule: constant (default), or cosine, a half cosine from --lr to 0 over "
                         "the planned --steps (a fine-tune's annealed end)")
     p.add_argument("--seed", type=int, default=0)
