@@ -53,7 +53,9 @@ def add_parser(sub) -> None:
                            "student, distilled from the exemplar teacher), and once keeping its exemplars (the "
                            f"control, {STUDENT_PRIORS}-exemplar): the control without a prior, + Height / + Shape / "
                            "+ Bone lengths, then the control's + Exemplar (enrolled, as in table1) and "
-                           "+ Exemplar-dagger.", "test"),
+                           "+ Exemplar-dagger; then the exemplar rows of the control's steps trained on exemplars "
+                           f"corrupted as enrolment's are ({ENROLMENT_NOISE}, `rewind distill --exemplar-noise`).",
+                           "test"),
         "ablation": ("Table 2: no diffusion, joint body-hand, one step without distillation, REWIND, multi-step",
                      "The paper's Table 2 rows, none of them using a prior: plain regression, one model for all "
                      "56 keypoints, a one-step model trained without a teacher, the distilled student and its "
@@ -210,6 +212,9 @@ def _regression_prior_rows(directory: Path, enrolled: bool = False):
 
 
 STUDENT_PRIORS = "body-student-prior"  # + -exemplar (the control), -height, -shape, -bones
+# the control's steps with its training exemplars corrupted as enrolment's are (`rewind
+# distill --exemplar-noise`)
+ENROLMENT_NOISE = f"{STUDENT_PRIORS}-exemplar-enrolment-noise"
 
 
 def _student_prior_rows(directory: Path, enrolled: bool = False):
@@ -220,7 +225,9 @@ def _student_prior_rows(directory: Path, enrolled: bool = False):
     hand = _student_names(directory)[1]
     control = f"{STUDENT_PRIORS}-exemplar"
     return [("REWIND student fine-tuned with its exemplars (the control), no prior", _cascade(directory, control, hand)),
-            *_prior_rows(directory, STUDENT_PRIORS, hand, enrolled, exemplar_body=control)]
+            *_prior_rows(directory, STUDENT_PRIORS, hand, enrolled, exemplar_body=control),
+            *[(f"{label}, trained on enrolment-like exemplars", method)
+              for label, method in _exemplar_prior_rows(directory, ENROLMENT_NOISE, hand, enrolled)]]
 
 
 def _ablation_rows(directory: Path):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -36,6 +37,10 @@ def _training_flags(p: argparse.ArgumentParser) -> None:
     p.add_argument("--upper-noise", type=float, default=0.0, metavar="M",
                    help="hand model: train on its true upper body plus an offset of this std (metres) per window "
                         "and keypoint, like the body model's errors in the cascade (default 0: the true upper body)")
+    p.add_argument("--exemplar-noise", metavar="NOISE.json",
+                   help="an exemplar model: train on its exemplars as enrolment gives them, corrupted by the noise "
+                        "model fitted to enrolment that this file holds (`python -m benchmarks.enrolment_noise "
+                        "--out NOISE.json`; default: the true poses, as the paper)")
     p.add_argument("--upper-from", choices=("truth", "predicted"), default="truth",
                    help="hand model: the upper body it is conditioned on in training and validation, the true one "
                         "(the paper) or the body model's own, stored with the data by `rewind predict-upper`")
@@ -195,7 +200,20 @@ def _train_config(args, one_step: bool):
     return TrainConfig(data=args.data, window=args.window, batch_size=args.batch_size, steps=args.steps,
                        learning_rate=args.lr, lr_decay=args.lr_decay, seed=args.seed, validate_every=args.validate_every,
                        checkpoint_every=args.validate_every, one_step=one_step, budget_hours=args.budget_hours,
-                       upper_noise_m=args.upper_noise, upper_from=args.upper_from)
+                       upper_noise_m=args.upper_noise, upper_from=args.upper_from, **_exemplar_noise(args.exemplar_noise))
+
+
+def _exemplar_noise(path: str | None) -> dict[str, float]:
+    """TrainConfig's exemplar noise fields from a fitted noise model's file."""
+    if path is None:
+        return {}
+    try:
+        fitted = json.loads(Path(path).read_text())
+        return {"exemplar_noise_m": float(fitted["sigma_m"]), "exemplar_rotation_deg": float(fitted["rotation_deg"]),
+                "exemplar_swap": float(fitted["swap"])}
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise CommandError(f"--exemplar-noise {path}: not a noise model from `python -m benchmarks.enrolment_noise` "
+                           f"({error!r})") from None
 
 
 def run_train(args: argparse.Namespace) -> int:

@@ -277,7 +277,7 @@ def test_the_priors_table_compares_each_prior_in_the_regression_family(workspace
 def test_the_student_priors_table_sets_each_prior_beside_the_control_that_kept_the_exemplars(workspace):
     import shutil
 
-    from cli.benchmark_cmd import STUDENT_PRIORS
+    from cli.benchmark_cmd import ENROLMENT_NOISE, STUDENT_PRIORS
 
     checkpoints = workspace / "student-priors"
     checkpoints.mkdir()
@@ -285,6 +285,8 @@ def test_the_student_priors_table_sets_each_prior_beside_the_control_that_kept_t
         run = workspace / f"student-prior-{prior}"
         assert _train(workspace, "--out", str(run), "--part", "body", "--prior", prior, "--prior-dropout", "0.3") == 0
         shutil.copy(run / "model.pt", checkpoints / f"{STUDENT_PRIORS}-{prior}.pt")
+    # the same weights as the control's, so that its rows must repeat the control's
+    shutil.copy(checkpoints / f"{STUDENT_PRIORS}-exemplar.pt", checkpoints / f"{ENROLMENT_NOISE}.pt")
     prefix = workspace / "student-priors-table"
     argv = ["benchmark", "student-priors", "--data", str(workspace / "data"), "--checkpoints", str(checkpoints),
             "--split", "val", "--seeds", "1", "--out", str(prefix)]
@@ -295,6 +297,8 @@ def test_the_student_priors_table_sets_each_prior_beside_the_control_that_kept_t
     assert rows["+ Height"]["mpjpe_body"] != control["mpjpe_body"]  # another model
     assert rows["+ Exemplar-dagger (ground truth)"]["mpjpe_body"] != control["mpjpe_body"]  # the control's exemplars
     assert rows["+ Bone lengths"]["missing"] == "no checkpoint"
+    noisy = rows["+ Exemplar-dagger (ground truth), trained on enrolment-like exemplars"]
+    assert noisy["mpjpe_body"] == rows["+ Exemplar-dagger (ground truth)"]["mpjpe_body"]
 
 
 def test_the_student_rows_run_the_pair_that_model_student_runs_where_the_folder_ships_it(tmp_path):

@@ -336,6 +336,37 @@ def test_a_distilling_teacher_reads_its_own_prior_when_the_student_has_another()
     assert distill(0) != distill(1)  # the teacher's target moves with the exemplars, not the heights
 
 
+def test_enrolment_like_exemplars_reach_the_student_while_its_teacher_reads_the_true_ones():
+    from tracker.config import TrainConfig
+    from tracker.train import training_losses
+
+    model = _styled(tiny(prior="exemplar"))
+    x, obs, cam, _, _ = inputs(model)
+    exemplars = torch.as_tensor(_prior(0).exemplars, dtype=torch.float32)[None].expand(B, -1, -1, -1)
+    batch = {"observations": obs, "camera": cam, "prior": exemplars, "target": x, "upper": None, "true_upper": None,
+             "keypoints": torch.zeros(B, T, 56, 3), "frames": torch.eye(4).repeat(B, T, 1, 1),
+             "priors": {"exemplar": exemplars}}
+
+    def distill(**noise) -> float:
+        config = TrainConfig(one_step=True, distill_target="one-step", **noise)
+        out = training_losses(model, batch, NoiseSchedule(), config, 0, model, generator=torch.Generator().manual_seed(0))
+        return float(out["distill"].detach())
+
+    # a model distilled from itself meets its own estimate, unless it reads other exemplars
+    # than its teacher: the noise reaches the student only
+    assert distill() < 1e-10
+    assert distill(exemplar_noise_m=0.03, exemplar_rotation_deg=6.0, exemplar_swap=0.1) > 1e-7  # 1,000x that floor
+
+
+def test_exemplar_noise_is_refused_for_a_model_without_exemplars(tmp_path):
+    from tracker.config import DenoiserConfig, TrainConfig
+    from tracker.train import train
+
+    with pytest.raises(ValueError, match="exemplar prior"):
+        train(tmp_path / "run", DenoiserConfig(prior="height"), TrainConfig(exemplar_swap=0.05))
+    assert not (tmp_path / "run").exists()
+
+
 def test_the_one_step_target_is_the_teachers_own_estimate_at_k_max_from_the_students_noise():
     from tracker.config import TrainConfig
     from tracker.train import training_losses

@@ -130,6 +130,18 @@ class TrainConfig:
     # hand model: "truth", or "predicted", the body model's own upper bodies stored with the
     # data (`rewind predict-upper`), in training and validation alike
     upper_from: str = "truth"
+    # an exemplar model: its exemplars corrupted as enrolment's are (`tracker.augment.
+    # enrolment_like`, fitted by `benchmarks.enrolment_noise`): every keypoint off by a
+    # Gaussian of std `exemplar_noise_m`, each exemplar turned about its root by a rotation
+    # vector of std `exemplar_rotation_deg` per axis, and `exemplar_swap` of them another
+    # pose (all 0: the true poses, as the paper)
+    exemplar_noise_m: float = 0.0
+    exemplar_rotation_deg: float = 0.0
+    exemplar_swap: float = 0.0
+
+    @property
+    def exemplar_noise(self) -> bool:
+        return max(self.exemplar_noise_m, self.exemplar_rotation_deg, self.exemplar_swap) > 0
     # the gradient's norm is clipped to this (None: never): a paper-width student at
     # learning rate 1e-3 diverged without it (val MPJPE 59 -> 158 mm within 500 steps)
     max_grad_norm: float | None = 1.0

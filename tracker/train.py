@@ -12,6 +12,7 @@ the model is wrapped in DistributedDataParallel, each process seeing its own sha
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from dataclasses import replace
@@ -24,6 +25,7 @@ from body.cameras import StereoRig, load_rig
 from body.provenance import code_version
 from synth.dataset import WindowDataset, split_summaries
 from tracker import losses
+from tracker.augment import enrolment_like, offset_upper
 from tracker.checkpoint import command_line, load_checkpoint, save_checkpoint
 from tracker.config import DenoiserConfig, DiffusionConfig, TrainConfig
 from tracker.diffusion import NoiseSchedule
@@ -117,10 +119,13 @@ def training_losses(model, inputs, schedule: NoiseSchedule, config: TrainConfig,
              else torch.randint(1, schedule.steps + 1, (b,), generator=generator))
         noise = torch.randn(target.shape, generator=generator)
         x_k = schedule.add_noise(target, k, noise)
+    clean_prior = inputs["prior"]
     if inputs["upper"] is not None and config.upper_noise_m > 0:
-        upper = inputs["upper"]
-        offset = torch.randn(upper.shape[0], 1, *upper.shape[2:], generator=generator) * config.upper_noise_m
-        inputs = {**inputs, "upper": upper + offset}
+        inputs = {**inputs, "upper": offset_upper(inputs["upper"], config.upper_noise_m, generator)}
+    if net.config.prior == "exemplar" and config.exemplar_noise:
+        inputs = {**inputs, "prior": enrolment_like(clean_prior, config.exemplar_noise_m,
+                                                    math.radians(config.exemplar_rotation_deg),
+                                                    config.exemplar_swap, generator)}
     withheld = None
     if net.config.prior != "none" and net.config.prior_dropout > 0:
         withheld = torch.rand(b, generator=generator) < net.config.prior_dropout
@@ -144,8 +149,9 @@ def training_losses(model, inputs, schedule: NoiseSchedule, config: TrainConfig,
             seen = teacher.normalize(net.denormalize(pred.detach()))
             noisy = schedule.add_noise(seen, teacher_k, torch.randn(target.shape, generator=generator))
         with torch.no_grad():
-            # the teacher reads the true upper body: its fingers are the target, not its errors
-            teacher_prior = (inputs["prior"] if teacher.config.prior == net.config.prior
+            # the teacher reads the true upper body and clean exemplars: its estimate is the
+            # target, not the errors the student is trained to bear
+            teacher_prior = (clean_prior if teacher.config.prior == net.config.prior
                              else inputs["priors"].get(teacher.config.prior))  # None for "none"
             teacher_inputs = {**inputs, "upper": inputs["true_upper"], "prior": teacher_prior}
             teacher_out = net.normalize(teacher.denormalize(denoise(teacher, teacher_inputs, noisy, teacher_k,
@@ -208,6 +214,8 @@ def train(out: str | Path, model_config: DenoiserConfig, config: TrainConfig, te
     start from that checkpoint's weights (fine-tuning; its model config must match)."""
     from body.progress import progress_bar
 
+    if config.exemplar_noise and model_config.prior != "exemplar":
+        raise ValueError(f"exemplar noise is for a model with the exemplar prior, not {model_config.prior!r}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     checkpoint = out / "model.pt"
