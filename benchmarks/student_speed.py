@@ -1,7 +1,9 @@
 """Streaming latency of student cascades by width, beside the earlier shipped student (the
 synthetic-motion cascade of `tracker/checkpoints/`, width 32), in one run; `--hand-blocks`
 also measures hand models deeper than the paper's one Graph Transformer block (finger
-articulation is where the student trails its teacher, which has two).
+articulation is where the student trails its teacher, which has two), and `--cascades` the
+real-motion cascades that `rewind track --model student|onestep` runs, from their shipped
+files.
 
 The student's size is bounded by speed: its streaming median (body and hand models, one
 network step each, one torch thread, as `rewind track` streams) must stay within
@@ -10,7 +12,8 @@ network step each, one torch thread, as `rewind track` streams) must stay within
 depend on their values. Each width is measured twice, interleaved with the shipped
 student, and the medians of both rounds are reported.
 
-    python -m benchmarks.student_speed [--dims 32,64,128,256] [--hand-blocks 1,2] [--frames 300] [--out FILE]
+    python -m benchmarks.student_speed [--dims 32,64,128,256] [--hand-blocks 1,2] [--cascades student,onestep]
+        [--frames 300] [--out FILE]
 """
 
 from __future__ import annotations
@@ -27,10 +30,11 @@ from tracker.checkpoint import load_checkpoint
 from tracker.config import DenoiserConfig
 from tracker.inference import Tracker
 from tracker.networks import Denoiser
-from tracker.pipeline import SYNTHETIC
+from tracker.pipeline import ONE_STEP_MODELS, SHIPPED, STUDENT_MODELS, SYNTHETIC
 
 MAX_MS = 8.0
 MAX_RATIO = 2.5
+CASCADES = {"student": STUDENT_MODELS, "onestep": ONE_STEP_MODELS}  # `rewind track --model`'s files
 
 
 def streaming_median_ms(body: Denoiser, hand: Denoiser, detections: torch.Tensor, poses: torch.Tensor) -> float:
@@ -45,22 +49,35 @@ def student(dim: int, hand_blocks: int = 1) -> tuple[Denoiser, Denoiser]:
             Denoiser(DenoiserConfig(part="hand", graph_blocks=hand_blocks, **size)).eval())
 
 
+def shipped_cascade(name: str) -> tuple[Denoiser, Denoiser] | None:
+    """The real-motion cascade `rewind track --model name` runs; None where a file is missing."""
+    paths = [SHIPPED / f"{model}.pt" for model in CASCADES[name]]
+    return tuple(load_checkpoint(path)[0] for path in paths) if all(path.exists() for path in paths) else None
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--dims", default="32,64,128,256", help="student widths to measure")
     p.add_argument("--hand-blocks", default="1", help="Graph Transformer blocks of the hand models to measure")
+    p.add_argument("--cascades", default="", help=f"shipped real-motion cascades to measure too, of {tuple(CASCADES)}")
     p.add_argument("--frames", type=int, default=300)
     p.add_argument("--out", default="benchmarks/results/student_speed.json")
     args = p.parse_args(argv)
     torch.set_num_threads(1)
     detections, poses = synthetic_stream(args.frames)
     shipped = (load_checkpoint(SYNTHETIC / "body-student.pt")[0], load_checkpoint(SYNTHETIC / "hand-student.pt")[0])
-    layouts = [(int(d), int(b)) for d in args.dims.split(",") for b in args.hand_blocks.split(",")]
+    layouts = [(int(d), int(b)) for d in args.dims.split(",") if d for b in args.hand_blocks.split(",")]
+    unknown = [c for c in args.cascades.split(",") if c and c not in CASCADES]
+    if unknown:
+        p.error(f"--cascades {','.join(unknown)}: not one of {tuple(CASCADES)}")
+    cascades = {c: shipped_cascade(c) for c in args.cascades.split(",") if c}
+    cascades = {c: models for c, models in cascades.items() if models is not None}
     rounds = []
     for _ in range(2):
         base = streaming_median_ms(*shipped, detections, poses)
         rounds.append({"shipped": base, **{layout: streaming_median_ms(*student(*layout), detections, poses)
-                                           for layout in layouts}})
+                                           for layout in layouts},
+                       **{c: streaming_median_ms(*models, detections, poses) for c, models in cascades.items()}})
     base = statistics.median(r["shipped"] for r in rounds)
     rows = []
     for d, b in layouts:
@@ -71,10 +88,19 @@ def main(argv: list[str] | None = None) -> int:
                      "streaming_ms_median": round(ms, 2), "over_shipped": round(ratio, 2),
                      "within_limits": ms <= MAX_MS and ratio <= MAX_RATIO})
         print(f"dim {d}, hand blocks {b}: {ms:.2f} ms per frame, {ratio:.2f}x the shipped student")
+    for c, models in cascades.items():
+        ms = statistics.median(r[c] for r in rounds)
+        ratio = statistics.median(r[c] / r["shipped"] for r in rounds)
+        rows.append({"cascade": c, "models": list(CASCADES[c]), "parameters": sum(p.numel() for m in models
+                                                                                  for p in m.parameters()),
+                     "streaming_ms_median": round(ms, 2), "over_shipped": round(ratio, 2),
+                     "within_limits": ms <= MAX_MS and ratio <= MAX_RATIO})
+        print(f"shipped real-motion {c} cascade: {ms:.2f} ms per frame, {ratio:.2f}x the shipped student")
     shipped_dim = shipped[0].config.dim
     print(f"shipped student (dim {shipped_dim}): {base:.2f} ms per frame")
     write_report(args.out, {"benchmark": "student_speed", "command": "python -m benchmarks.student_speed "
-                            f"--dims {args.dims} --hand-blocks {args.hand_blocks} --frames {args.frames}",
+                            f"--dims {args.dims} --hand-blocks {args.hand_blocks} "
+                            + (f"--cascades {args.cascades} " if args.cascades else "") + f"--frames {args.frames}",
                             "limits": {"ms": MAX_MS, "ratio": MAX_RATIO},
                             "shipped": {"dim": shipped_dim, "streaming_ms_median": round(base, 2)}, "rows": rows})
     return 0

@@ -147,6 +147,18 @@ run hand-student-separate-annealed 1500 0.6 distill --teacher "$SHIP/hand-separa
 for prior in exemplar height shape bones; do
   run "body-student-prior-$prior" 2000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --lr-decay cosine --init "$SHIP/body-student-onestep-distilled.pt" --distill-target one-step --prior "$prior"
 done
+# + Exemplar as enrolment gives it, in training too: the control's 2,000 steps, its training
+# exemplars corrupted by the noise model fitted to enrolment on the validation split
+# (`python -m benchmarks.enrolment_noise --split val --out benchmarks/results/real-motion/enrolment-noise.json`,
+# after `python -m benchmarks.enrolled_exemplars --split val --max-clips 24`), which the
+# tables never read. The teacher reads the true exemplars.
+run body-student-prior-exemplar-enrolment-noise 2000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --lr-decay cosine --init "$SHIP/body-student-onestep-distilled.pt" --distill-target one-step --prior exemplar --exemplar-noise benchmarks/results/real-motion/enrolment-noise.json
+# A hand student of the teacher's own size (dim 64, two Graph Transformer blocks, two
+# temporal layers over 20 frames): sampled once, the teacher's network beats the paper-width
+# hand student (29.2 mm hand against 32.4 on test) and streams faster (`rewind benchmark
+# speed`: onestep 0.73x the student). It starts from the teacher and is distilled towards its
+# one-step estimate, at lr 2e-4 on a half cosine; 1,500 steps.
+run hand-student-separate-teacher-size 1500 0.6 distill --teacher "$SHIP/hand-separate.pt" --size teacher --lr 2e-4 --lr-decay cosine --init "$SHIP/hand-separate.pt" --distill-target one-step
 # The hand student fine-tuned on noisy upper bodies (a 3 cm offset per window and keypoint,
 # like the body model's errors in the cascade), from the true-upper hand student: kept only if
 # the cascade's hand MPJPE gains. 1,600 steps planned in 0.35 h from 0.70 s per step. It did
