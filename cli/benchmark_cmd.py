@@ -61,7 +61,7 @@ def add_parser(sub) -> None:
                      "56 keypoints, a one-step model trained without a teacher, the distilled student and its "
                      "10-step teacher; beside them, the hand model trained without the upper body (Sep. "
                      "Body-Hand: 10 steps, distilled, sampled in one step, distilled towards its one-step "
-                     "estimate, and that annealed), the students distilled towards their teachers' one-step estimates "
+                     "estimate, that annealed, and a student of the teacher's size distilled towards it), the students distilled towards their teachers' one-step estimates "
                      "(`rewind distill --distill-target one-step`), the teacher sampled in one step, and the "
                      "one-step cascade (`rewind track --model onestep`).", "test"),
         "exemplars": ("the supplement's exemplar count: 5, 10 and 25 ground-truth exemplars",
@@ -244,7 +244,9 @@ def _ablation_rows(directory: Path):
             (f"Sep. Body-Hand (hands without the upper body, {ONE_STEP_TARGET})",
              _cascade(directory, "body-student", "hand-student-separate-onestep-distilled", hand_required=True)),
             (f"Sep. Body-Hand (hands without the upper body, {ONE_STEP_TARGET}, then annealed)",
-             _cascade(directory, "body-student", STUDENT_MODELS[1], hand_required=True)),
+             _cascade(directory, "body-student", "hand-student-separate-annealed", hand_required=True)),
+            (f"Sep. Body-Hand (hands without the upper body, the teacher's size, {ONE_STEP_TARGET})",
+             _cascade(directory, "body-student", "hand-student-separate-teacher-size", hand_required=True)),
             (f"REWIND with both students {ONE_STEP_TARGET} (Sep. Body-Hand hands)",
              _cascade(directory, *STUDENT_MODELS)),
             ("No Diffusion Distill. (one step, no teacher)", _cascade(directory, "body-onestep", "hand-onestep")),

@@ -29,7 +29,7 @@ def test_tracking_given_keypoints_takes_the_students_distilled_towards_the_one_s
     from tracker.pipeline import shipped_cascade
 
     assert shipped_checkpoints("student", None, "keypoints") == (
-        SHIPPED / "body-student-onestep-distilled.pt", SHIPPED / "hand-student-separate-annealed.pt")
+        SHIPPED / "body-student-onestep-distilled.pt", SHIPPED / "hand-student-separate-teacher-size.pt")
     student = shipped_cascade("student", "exemplar")
     assert (student.body_steps, student.hand_steps) == (1, 1) and not student.hand.config.upper_condition
     assert shipped_checkpoints("teacher", "none", "images") == (

@@ -141,7 +141,8 @@ def test_the_one_step_rows_sample_the_teachers_networks_once(workspace):
         shutil.copy(checkpoints / f"{name.split('-')[0]}-student.pt", checkpoints / f"{name}.pt")
     # the students distilled towards the one-step estimate, here the students themselves
     shutil.copy(checkpoints / "body-student.pt", checkpoints / "body-student-onestep-distilled.pt")
-    for name in ("hand-student-separate-onestep-distilled", "hand-student-separate-annealed"):
+    for name in ("hand-student-separate-onestep-distilled", "hand-student-separate-annealed",
+                 "hand-student-separate-teacher-size"):
         shutil.copy(checkpoints / "hand-student.pt", checkpoints / f"{name}.pt")
     prefix = workspace / "one-step-ablation"
     argv = ["benchmark", "ablation", "--data", str(workspace / "data"), "--checkpoints", str(checkpoints),

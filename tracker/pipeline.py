@@ -4,9 +4,10 @@ and the benchmarks share.
 `student` and `teacher` are the shipped cascades: a body model of the chosen prior (the
 exemplar model also runs without one) and a hand model. The student's pair
 (STUDENT_MODELS) was distilled towards the teacher's one-step estimate, and its hand model
-is the Sep. Body-Hand one, estimated without the upper body: on real motion that pair is
-4.6 mm body and 4.6 mm hand ahead of the paper's SDS-distilled cascade (`body-student`,
-`hand-student`, which stays shipped; benchmarks/results/real-motion/ablation.md).
+is the Sep. Body-Hand one, estimated without the upper body, of the teacher's own size
+(faster here than the paper's width, and more accurate): on real motion the pair is ahead
+of the paper's SDS-distilled cascade (`body-student`, `hand-student`, which stays shipped;
+benchmarks/results/real-motion/ablation.md).
 `onestep` is the teacher's body network and the hand network trained without the upper
 body (the Sep. Body-Hand row), each sampled in a single step from pure noise (k = K):
 their estimate of the clean motion, with no distillation. On real motion it is more
@@ -45,7 +46,7 @@ MEAN_POSE = SHIPPED / "mean-pose.json"
 BASELINES = ("triangulate", "mean-pose")  # no network
 MODELS = ("student", "onestep", "teacher", "perframe", *BASELINES)
 ONE_STEP_MODELS = ("body-teacher", "hand-separate")  # what `onestep` samples in one step
-STUDENT_MODELS = ("body-student-onestep-distilled", "hand-student-separate-annealed")  # `student`'s
+STUDENT_MODELS = ("body-student-onestep-distilled", "hand-student-separate-teacher-size")  # `student`'s
 # the pairs fine-tuned on the image front-end's detections, which track from images
 IMAGES_MODELS = {"student": ("body-student-images", "hand-student-images"),
                  "onestep": ("body-teacher-images", "hand-separate-images")}
