@@ -188,11 +188,6 @@ THREADS=1 run hand-student 1500 0.5 distill --teacher "$SHIP/hand-teacher.pt" --
 # The body student fine-tuned on the front-end's detections (the detect-split data above), at
 # half its learning rate: 7,500 steps planned in 0.75 h from 0.32 s per distillation step.
 run body-student-images 7500 0.75 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2.5e-4 --init "$SHIP/body-student.pt" --data "$DETECTED"
-# The same from the shipped body student (distilled towards the teacher's one-step estimate,
-# 4.6 mm MPJPE body ahead of body-student from simulated keypoints), distilled so on the
-# detections, at the same rate falling to 0 on a half cosine: 3,000 steps planned in 0.9 h on
-# one thread beside the benchmarks (0.7 s per step).
-THREADS=1 run body-student-onestep-images 3000 0.9 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2.5e-4 --lr-decay cosine --init "$SHIP/body-student-onestep-distilled.pt" --distill-target one-step --data "$DETECTED"
 # The hand student fine-tuned the same way: on the front-end's detections, given the upper
 # bodies body-student-images makes from them (`rewind predict-upper` on the detect-split
 # data). On one thread, beside the tests: 1,500 steps planned in 0.5 h from 1.2 s per step
