@@ -21,6 +21,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import roma
 import torch
 
 from benchmarks.enrolled_exemplars import ENROLLED, FAILED_MM, MM, pa_each_mm
@@ -49,16 +50,11 @@ def enrolled_pairs(folder: Path) -> tuple[np.ndarray, np.ndarray]:
 
 def fit(enrolled: np.ndarray, truth: np.ndarray) -> dict:
     """SHARE, the rotation's and M of the noise model, and the checks beside them."""
-    from scipy.spatial.transform import Rotation
-
     failed = pa_each_mm(enrolled[:, :16], truth[:, :16]) > FAILED_MM
     kept, true = enrolled[~failed], truth[~failed]
     # the rotation about the root that best lays each exemplar's body on its pose's
-    u, _, vt = np.linalg.svd(kept[:, :16].transpose(0, 2, 1) @ true[:, :16])  # (N, 3, 3)
-    flip = np.sign(np.linalg.det(vt.transpose(0, 2, 1) @ u.transpose(0, 2, 1)))
-    reflect = np.stack([np.ones_like(flip), np.ones_like(flip), flip], -1)[:, None] * np.eye(3)
-    turn = vt.transpose(0, 2, 1) @ reflect @ u.transpose(0, 2, 1)
-    rotation_rad = float(Rotation.from_matrix(turn).as_rotvec().std(axis=0).mean())
+    turn = roma.special_procrustes(torch.as_tensor(true[:, :16].transpose(0, 2, 1) @ kept[:, :16]))  # (N, 3, 3)
+    rotation_rad = float(roma.rotmat_to_rotvec(turn).std(dim=0).mean())
     # the limbs' errors are correlated, which a Gaussian per keypoint is not: its std is the
     # one whose draws are as far from their poses after Procrustes as the kept exemplars
     # are (PA-MPJPE grows in proportion to it), not the std of their residuals

@@ -61,8 +61,9 @@ def add_parser(sub) -> None:
                      "56 keypoints, a one-step model trained without a teacher, the distilled student and its "
                      "10-step teacher; beside them, the hand model trained without the upper body (Sep. "
                      "Body-Hand: 10 steps, distilled, sampled in one step, distilled towards its one-step "
-                     "estimate, that annealed, and a student of the teacher's size distilled towards it), the students distilled towards their teachers' one-step estimates "
-                     "(`rewind distill --distill-target one-step`), the teacher sampled in one step, and the "
+                     "estimate, that annealed, and a student of the teacher's size distilled towards it), the "
+                     "students distilled towards their teachers' one-step estimates (`rewind distill "
+                     "--distill-target one-step`), the teacher sampled in one step, and the "
                      "one-step cascade (`rewind track --model onestep`).", "test"),
         "exemplars": ("the supplement's exemplar count: 5, 10 and 25 ground-truth exemplars",
                       "The distilled student with 5, 10 and 25 exemplars drawn from each clip's exemplar pool "

@@ -138,10 +138,6 @@ class TrainConfig:
     exemplar_noise_m: float = 0.0
     exemplar_rotation_deg: float = 0.0
     exemplar_swap: float = 0.0
-
-    @property
-    def exemplar_noise(self) -> bool:
-        return max(self.exemplar_noise_m, self.exemplar_rotation_deg, self.exemplar_swap) > 0
     # the gradient's norm is clipped to this (None: never): a paper-width student at
     # learning rate 1e-3 diverged without it (val MPJPE 59 -> 158 mm within 500 steps)
     max_grad_norm: float | None = 1.0
@@ -152,6 +148,11 @@ class TrainConfig:
             raise ValueError(f"distill_target {self.distill_target!r}: one of {DISTILL_TARGETS}")
         if self.lr_decay not in LR_DECAYS:
             raise ValueError(f"lr_decay {self.lr_decay!r}: one of {LR_DECAYS}")
+
+    @property
+    def exemplar_noise(self) -> bool:
+        """Whether an exemplar model's training exemplars are corrupted at all."""
+        return max(self.exemplar_noise_m, self.exemplar_rotation_deg, self.exemplar_swap) > 0
 
     def learning_rate_at(self, step: int) -> float:
         """The learning rate of optimiser step `step` (0-based): the decay, then the late
