@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
     from cli.benchmark_cmd import COLUMNS, _cascade, _mean_pose_method, _one_step
     from tracker.evaluation import Method, evaluate
     from tracker.frontend import SHIPPED
-    from tracker.pipeline import IMAGES_MODELS, MODEL_STEPS
+    from tracker.pipeline import IMAGES_MODELS, MODEL_STEPS, STUDENT_MODELS
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--data", default="data/synthetic")
@@ -162,6 +162,7 @@ def main(argv: list[str] | None = None) -> int:
     images_body, images_hand = IMAGES_MODELS["student"]
     # a hand student of its own for the front-end where one is shipped, else the cascade's
     images_hand = images_hand if (checkpoints / f"{images_hand}.pt").is_file() else "hand-student"
+    student = _cascade(checkpoints, *STUDENT_MODELS)
     fine_tuned_student = _cascade(checkpoints, images_body, images_hand)
     one_step = IMAGES_MODELS["onestep"]
     fine_tuned_one_step = _cascade(checkpoints, *one_step, steps=MODEL_STEPS["onestep"])
@@ -170,8 +171,8 @@ def main(argv: list[str] | None = None) -> int:
         ("Mean pose (ignores the images)", _mean_pose_method(data), None),
         ("Triangulation, from simulated keypoints", Method("triangulate", deterministic=True), None),
         ("Triangulation, from images", Method("triangulate", deterministic=True), images),
-        ("REWIND student, from simulated keypoints", _cascade(checkpoints, "body-student", "hand-student"), None),
-        ("REWIND student, from images", _cascade(checkpoints, "body-student", "hand-student"), images),
+        (f"REWIND student ({', '.join(STUDENT_MODELS)}), from simulated keypoints", student, None),
+        (f"REWIND student ({', '.join(STUDENT_MODELS)}), from images", student, images),
         (f"REWIND student fine-tuned for the front-end ({images_body}, {images_hand}), from images",
          fine_tuned_student, images),
         (f"REWIND student fine-tuned for the front-end ({images_body}, {images_hand}), "
