@@ -215,6 +215,13 @@ if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "detect-split-part" == $ONLY ) ]]; then
 fi
 run body-teacher-images 5000 0.5 train --part body --size teacher --prior exemplar --prior-dropout 0.3 --lr 5e-4 --init "$SHIP/body-teacher.pt" --data "$DETECTED_PART"
 run hand-separate-images 4000 0.4 train --part hand --size teacher --no-upper-body --lr 5e-4 --init "$SHIP/hand-separate.pt" --data "$DETECTED_PART"
+# The shipped student's body model (`body-student-onestep-distilled`) fine-tuned the same
+# way, on the detect-split-part data, distilled towards the one-step estimate of the teacher
+# fine-tuned on those detections (body-teacher-images: a teacher that reads them as the
+# student does, where body-student-images learned from the simulated keypoints' teacher):
+# 4,000 steps at lr 2.5e-4 on a half cosine, planned in 0.6 h from 0.45 s per step (the
+# student-priors fine-tunes' distillation on both cores).
+run body-student-onestep-distilled-images 4000 0.6 distill --teacher "$SHIP/body-teacher-images.pt" --size paper-student --lr 2.5e-4 --lr-decay cosine --init "$SHIP/body-student-onestep-distilled.pt" --distill-target one-step --data "$DETECTED_PART"
 # The baseline that ignores the cameras: the training split's mean pose in the device's
 # frame, which `rewind track --model mean-pose` places at every frame's device pose (no
 # training: a few seconds).
