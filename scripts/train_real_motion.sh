@@ -220,7 +220,9 @@ run hand-separate-images 4000 0.4 train --part hand --size teacher --no-upper-bo
 # fine-tuned on those detections (body-teacher-images: a teacher that reads them as the
 # student does, where body-student-images learned from the simulated keypoints' teacher):
 # 4,000 steps at lr 2.5e-4 on a half cosine, planned in 0.6 h from 0.45 s per step (the
-# student-priors fine-tunes' distillation on both cores).
+# student-priors fine-tunes' distillation on both cores). It did not gain (from images on the
+# test split 77.6 mm MPJPE body against body-student-images' 74.7; best validation 73.2
+# against 70.0: 192 clips against 480), so its weights are not committed (.gitignore).
 run body-student-onestep-distilled-images 4000 0.6 distill --teacher "$SHIP/body-teacher-images.pt" --size paper-student --lr 2.5e-4 --lr-decay cosine --init "$SHIP/body-student-onestep-distilled.pt" --distill-target one-step --data "$DETECTED_PART"
 # The baseline that ignores the cameras: the training split's mean pose in the device's
 # frame, which `rewind track --model mean-pose` places at every frame's device pose (no
