@@ -131,6 +131,15 @@ def simulated_detections(data: Path, split: str, max_clips: int | None) -> np.nd
     return np.concatenate([np.load(shard / "detections.npy") for shard in split_shards(data, split)])[:max_clips]
 
 
+def images_pair(value: str) -> tuple[str, str]:
+    """`--images-pair BODY,HAND`: two checkpoint names."""
+    names = tuple(name.strip() for name in value.split(","))
+    if len(names) != 2 or not all(names):
+        raise argparse.ArgumentTypeError(f"{value!r}: give two checkpoint names, BODY,HAND "
+                                         "(e.g. body-student-images,hand-student-images)")
+    return names
+
+
 def main(argv: list[str] | None = None) -> int:
     import torch
 
@@ -147,7 +156,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=5)
     p.add_argument("--max-clips", type=int)
     p.add_argument("--cache", default="data/frontend-cache")
-    p.add_argument("--images-pair", metavar="BODY,HAND",
+    p.add_argument("--images-pair", metavar="BODY,HAND", type=images_pair,
                    help="the students fine-tuned for the front-end to report, by checkpoint name "
                         "(default: the shipped pair, tracker.pipeline.IMAGES_MODELS['student'])")
     p.add_argument("--out", default="benchmarks/results/frontend")
@@ -162,9 +171,12 @@ def main(argv: list[str] | None = None) -> int:
              "simulated": gross_errors(simulated_detections(data, args.split, args.max_clips), found["uv"], visible)}
     torch.set_num_threads(1)
     images = list(found["detections"])
-    images_body, images_hand = args.images_pair.split(",") if args.images_pair else IMAGES_MODELS["student"]
-    # a hand student of its own for the front-end where one is shipped, else the cascade's
-    images_hand = images_hand if (checkpoints / f"{images_hand}.pt").is_file() else "hand-student"
+    if args.images_pair:
+        images_body, images_hand = args.images_pair
+    else:
+        images_body, images_hand = IMAGES_MODELS["student"]
+        # a hand student of its own for the front-end where one is shipped, else the cascade's
+        images_hand = images_hand if (checkpoints / f"{images_hand}.pt").is_file() else "hand-student"
     student = _cascade(checkpoints, *STUDENT_MODELS)
     fine_tuned_student = _cascade(checkpoints, images_body, images_hand)
     one_step = IMAGES_MODELS["onestep"]
@@ -199,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     command = (f"python -m benchmarks.frontend --data {args.data} --split {args.split} --frontend {args.frontend} "
                f"--checkpoints {args.checkpoints} --seeds {args.seeds}"
                + (f" --max-clips {args.max_clips}" if args.max_clips else "")
-               + (f" --images-pair {args.images_pair}" if args.images_pair else ""))
+               + (f" --images-pair {','.join(args.images_pair)}" if args.images_pair else ""))
     report = {"title": f"Image front-end on the {args.split} split of {args.data}", "command": command,
               "code_version": code_version(), "clips": int(len(images)), "frames": int(sum(len(d) for d in images)),
               "view_errors": errors, "keypoint_errors": per_keypoint, "gross_errors": gross, "rows": rows}

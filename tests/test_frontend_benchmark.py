@@ -1,9 +1,11 @@
 """How the front-end benchmark describes a detector's errors: lasting gross errors against
-one-frame ones, and the offset of a keypoint placed elsewhere than its definition."""
+one-frame ones, and the offset of a keypoint placed elsewhere than its definition; and how
+it is told which fine-tuned pair to report."""
 
 import numpy as np
+import pytest
 
-from benchmarks.frontend import GROSS_PX, LASTING_FRAMES, gross_errors, keypoint_errors
+from benchmarks.frontend import GROSS_PX, LASTING_FRAMES, gross_errors, images_pair, keypoint_errors, main
 
 
 def _clip(gross_frames: list[int], frames: int = 20):
@@ -35,3 +37,14 @@ def test_a_keypoint_placed_off_its_definition_shows_as_a_median_offset():
     rows = keypoint_errors(found)
     assert rows["left_hip"] == {"count": 60, "median_px": 6.0, "median_du_px": 0.0, "median_dv_px": 6.0}
     assert rows["right_hip"]["median_px"] == 0.0 and "head" not in rows
+
+
+def test_a_pair_to_report_that_is_not_two_names_is_refused_before_any_work(capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--data", "no-such-dir", "--images-pair", "body-student-images"])
+    assert exit_.value.code == 2
+    assert "give two checkpoint names, BODY,HAND" in capsys.readouterr().err
+
+
+def test_a_pair_to_report_names_the_body_model_then_the_hand_model():
+    assert images_pair("body-student-images, hand-student-images") == ("body-student-images", "hand-student-images")
