@@ -147,8 +147,9 @@ run hand-student-separate-annealed 1500 0.6 distill --teacher "$SHIP/hand-separa
 for prior in exemplar height shape bones; do
   run "body-student-prior-$prior" 2000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --lr-decay cosine --init "$SHIP/body-student-onestep-distilled.pt" --distill-target one-step --prior "$prior"
 done
-# (The control and the next run are trained with the second seed too, from that seed's
-# student and teacher: SEED=1 ... ONLY='body-student-prior-exemplar*', on one thread.)
+# (Every run of this loop and the next is trained with the second seed too, from that seed's
+# student and teacher: SEED=1 ... ONLY='body-student-prior-*'; the exemplar runs on one
+# thread, the others on both cores.)
 # + Exemplar as enrolment gives it, in training too: the control's 2,000 steps, its training
 # exemplars corrupted by the noise model fitted to enrolment on the validation split
 # (`python -m benchmarks.enrolment_noise --split val --out benchmarks/results/real-motion/enrolment-noise.json`,
