@@ -54,7 +54,9 @@ def add_parser(sub) -> None:
                            f"control, {STUDENT_PRIORS}-exemplar): the control without a prior, + Height / + Shape / "
                            "+ Bone lengths, then the control's + Exemplar (enrolled, as in table1) and "
                            "+ Exemplar-dagger; then the exemplar rows of the control's steps trained on exemplars "
-                           f"corrupted as enrolment's are ({ENROLMENT_NOISE}, `rewind distill --exemplar-noise`).",
+                           f"corrupted as enrolment's are ({ENROLMENT_NOISE}, `rewind distill --exemplar-noise`), "
+                           "and the no-prior and exemplar rows of the control's steps with exemplar attention "
+                           f"besides AdaIN ({EXEMPLAR_ATTENTION}, `rewind distill --exemplar-attention`).",
                            "test"),
         "ablation": ("Table 2: no diffusion, joint body-hand, one step without distillation, REWIND, multi-step",
                      "The paper's Table 2 rows, none of them using a prior: plain regression, one model for all "
@@ -216,6 +218,8 @@ STUDENT_PRIORS = "body-student-prior"  # + -exemplar (the control), -height, -sh
 # the control's steps with its training exemplars corrupted as enrolment's are (`rewind
 # distill --exemplar-noise`)
 ENROLMENT_NOISE = f"{STUDENT_PRIORS}-exemplar-enrolment-noise"
+# the control's steps with exemplar attention besides AdaIN (`rewind distill --exemplar-attention`)
+EXEMPLAR_ATTENTION = f"{STUDENT_PRIORS}-exemplar-attention"
 
 
 def _student_prior_rows(directory: Path, enrolled: bool = False):
@@ -228,7 +232,11 @@ def _student_prior_rows(directory: Path, enrolled: bool = False):
     return [("REWIND student fine-tuned with its exemplars (the control), no prior", _cascade(directory, control, hand)),
             *_prior_rows(directory, STUDENT_PRIORS, hand, enrolled, exemplar_body=control),
             *[(f"{label}, trained on enrolment-like exemplars", method)
-              for label, method in _exemplar_prior_rows(directory, ENROLMENT_NOISE, hand, enrolled)]]
+              for label, method in _exemplar_prior_rows(directory, ENROLMENT_NOISE, hand, enrolled)],
+            ("REWIND student fine-tuned as the control with exemplar attention, no prior",
+             _cascade(directory, EXEMPLAR_ATTENTION, hand)),
+            *[(f"{label}, with exemplar attention", method)
+              for label, method in _exemplar_prior_rows(directory, EXEMPLAR_ATTENTION, hand, enrolled)]]
 
 
 def _ablation_rows(directory: Path):

@@ -46,10 +46,14 @@ def _training_flags(p: argparse.ArgumentParser) -> None:
                         "(the paper) or the body model's own, stored with the data by `rewind predict-upper`")
     p.add_argument("--init", metavar="MODEL.pt",
                    help="fine-tune: start from this checkpoint's weights (the same model, or the same without "
-                        "--frame-identity)")
+                        "--frame-identity or --exemplar-attention)")
     p.add_argument("--frame-identity", action="store_true",
                    help="a model with a prior: the identity feature also enters the frame encoder, not only the "
                         "temporal layers' AdaIN")
+    p.add_argument("--exemplar-attention", action="store_true",
+                   help="an exemplar model: each temporal layer also attends from every frame to the exemplars one "
+                        "by one, besides AdaIN's max-pooled feature (so a frame can take posture from the exemplar "
+                        "it resembles)")
 
 
 def add_parser(sub) -> None:
@@ -229,7 +233,8 @@ def run_train(args: argparse.Namespace) -> int:
             raise CommandError("--no-upper-body: only a hand model has an upper-body condition (--part hand)")
         model = DenoiserConfig(part=args.part, prior=args.prior, prior_dropout=args.prior_dropout,
                                diffusion=not args.no_diffusion, upper_condition=not args.no_upper_body,
-                               frame_identity=args.frame_identity, **size)
+                               frame_identity=args.frame_identity,
+                               exemplar_attention=args.exemplar_attention, **size)
     checkpoint = train(args.out, model, _train_config(args, args.one_step), init_path=args.init)
     print(f"wrote {checkpoint}")
     return 0
@@ -243,7 +248,8 @@ def run_distill(args: argparse.Namespace) -> int:
 
     teacher, _ = load_checkpoint(args.teacher)
     model = replace(teacher.config, **SIZES[args.size] | ({"dim": args.dim} if args.dim else {}),
-                    frame_identity=args.frame_identity, prior=args.prior or teacher.config.prior)
+                    frame_identity=args.frame_identity, exemplar_attention=args.exemplar_attention,
+                    prior=args.prior or teacher.config.prior)
     config = replace(_train_config(args, one_step=True), distill_target=args.distill_target)
     checkpoint = train(args.out, model, config, teacher_path=args.teacher,
                        init_path=args.init)

@@ -156,6 +156,10 @@ done
 # after `python -m benchmarks.enrolled_exemplars --split val --max-clips 24`), which the
 # tables never read. The teacher reads the true exemplars.
 run body-student-prior-exemplar-enrolment-noise 2000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --lr-decay cosine --init "$SHIP/body-student-onestep-distilled.pt" --distill-target one-step --prior exemplar --exemplar-noise benchmarks/results/real-motion/enrolment-noise.json
+# Exemplar attention: the control's 2,000 steps with every temporal layer also attending from
+# each frame to the exemplars one by one (`--exemplar-attention`, zero-initialised, so it
+# starts as the student it fine-tunes); the max-pooled feature through AdaIN stays.
+run body-student-prior-exemplar-attention 2000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2e-4 --lr-decay cosine --init "$SHIP/body-student-onestep-distilled.pt" --distill-target one-step --prior exemplar --exemplar-attention
 # A hand student of the teacher's own size (dim 64, two Graph Transformer blocks, two
 # temporal layers over 20 frames): sampled once, the teacher's network beats the paper-width
 # hand student (29.2 mm hand against 32.4 on test) and streams faster (`rewind benchmark

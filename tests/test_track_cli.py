@@ -282,10 +282,12 @@ def test_the_student_priors_table_sets_each_prior_beside_the_control_that_kept_t
 
     checkpoints = workspace / "student-priors"
     checkpoints.mkdir()
-    for prior in ("exemplar", "height"):
-        run = workspace / f"student-prior-{prior}"
-        assert _train(workspace, "--out", str(run), "--part", "body", "--prior", prior, "--prior-dropout", "0.3") == 0
-        shutil.copy(run / "model.pt", checkpoints / f"{STUDENT_PRIORS}-{prior}.pt")
+    for name, prior, *path in (("exemplar", "exemplar"), ("height", "height"),
+                               ("exemplar-attention", "exemplar", "--exemplar-attention")):
+        run = workspace / f"student-prior-{name}"
+        assert _train(workspace, "--out", str(run), "--part", "body", "--prior", prior, "--prior-dropout", "0.3",
+                      *path) == 0
+        shutil.copy(run / "model.pt", checkpoints / f"{STUDENT_PRIORS}-{name}.pt")
     # the same weights as the control's, so that its rows must repeat the control's
     shutil.copy(checkpoints / f"{STUDENT_PRIORS}-exemplar.pt", checkpoints / f"{ENROLMENT_NOISE}.pt")
     prefix = workspace / "student-priors-table"
@@ -300,6 +302,17 @@ def test_the_student_priors_table_sets_each_prior_beside_the_control_that_kept_t
     assert rows["+ Bone lengths"]["missing"] == "no checkpoint"
     noisy = rows["+ Exemplar-dagger (ground truth), trained on enrolment-like exemplars"]
     assert noisy["mpjpe_body"] == rows["+ Exemplar-dagger (ground truth)"]["mpjpe_body"]
+    attending = rows["+ Exemplar-dagger (ground truth), with exemplar attention"]
+    assert attending["mpjpe_body"] != rows["REWIND student fine-tuned as the control with exemplar attention, no prior"][
+        "mpjpe_body"]
+    assert attending["mpjpe_body"] != rows["+ Exemplar-dagger (ground truth)"]["mpjpe_body"]  # its own weights
+
+
+def test_exemplar_attention_without_the_exemplar_prior_is_refused_with_a_clear_error(workspace, capsys):
+    assert _train(workspace, "--out", str(workspace / "refused"), "--part", "body", "--prior", "height",
+                  "--exemplar-attention") != 0
+    assert "exemplar attention needs the exemplar prior" in capsys.readouterr().err
+    assert not (workspace / "refused" / "model.pt").exists()
 
 
 def test_the_student_rows_run_the_pair_that_model_student_runs_where_the_folder_ships_it(tmp_path):

@@ -111,19 +111,41 @@ def test_the_frame_identity_path_lets_the_prior_reach_the_per_frame_estimate():
     assert torch.equal(tiny(prior="exemplar")(x, obs, cam, k, prior=a)[1], tiny(prior="exemplar")(x, obs, cam, k, prior=b)[1])
 
 
-def test_a_model_without_the_frame_identity_path_fine_tunes_into_one_with_it_unchanged(tmp_path):
+@pytest.mark.parametrize("path", ["frame_identity", "exemplar_attention"])
+def test_a_model_without_a_zero_initialised_path_fine_tunes_into_one_with_it_unchanged(tmp_path, path):
     from tracker.train import load_initial_weights
 
     plain = _styled(tiny(prior="exemplar"))
     save_checkpoint(tmp_path / "plain.pt", plain)
-    grown = tiny(prior="exemplar", frame_identity=True)
+    grown = tiny(prior="exemplar", **{path: True})
     load_initial_weights(grown, tmp_path / "plain.pt")
     x, obs, cam, k, _ = inputs(plain)
     prior = torch.as_tensor(_prior(0).exemplars, dtype=torch.float32)[None].expand(B, -1, -1, -1)
     with torch.no_grad():
         assert torch.equal(grown(x, obs, cam, k, prior=prior)[0], plain(x, obs, cam, k, prior=prior)[0])
     with pytest.raises(ValueError, match="another model"):
-        load_initial_weights(tiny(prior="exemplar", frame_identity=True, dim=64), tmp_path / "plain.pt")
+        load_initial_weights(tiny(prior="exemplar", dim=64, **{path: True}), tmp_path / "plain.pt")
+
+
+@torch.no_grad()
+def test_exemplar_attention_lets_each_exemplar_reach_the_frames_as_a_set():
+    model = tiny(prior="exemplar", exemplar_attention=True)
+    x, obs, cam, k, _ = inputs(model)
+    a, b = (torch.as_tensor(_prior(s).exemplars, dtype=torch.float32)[None].expand(B, -1, -1, -1) for s in (0, 1))
+    # zero-initialised and AdaIN unstyled: until trained, the prior changes nothing
+    assert torch.equal(model(x, obs, cam, k, prior=a)[0], model(x, obs, cam, k, prior=b)[0])
+    torch.nn.init.normal_(model.temporal[0].exemplars.attention.out_proj.weight, std=0.5)
+    out_a = model(x, obs, cam, k, prior=a)[0]
+    assert (out_a - model(x, obs, cam, k, prior=b)[0]).abs().max() > 1e-3
+    assert torch.allclose(model(x, obs, cam, k, prior=a.flip(1))[0], out_a, atol=1e-5), "order-free"
+    # a withheld prior reads the learned null encoding, as a missing one does
+    withheld = torch.ones(B, dtype=torch.bool)
+    assert torch.allclose(model(x, obs, cam, k, prior=a, withheld=withheld)[0], model(x, obs, cam, k)[0], atol=1e-6)
+
+
+def test_exemplar_attention_needs_the_exemplar_prior():
+    with pytest.raises(ValueError, match="exemplar attention needs the exemplar prior"):
+        DenoiserConfig(prior="height", exemplar_attention=True)
 
 
 def test_a_model_fine_tunes_into_one_with_another_prior_whose_encoder_starts_fresh(tmp_path):
@@ -230,13 +252,16 @@ def test_ddim_with_the_true_clean_signal_lands_on_it():
     assert torch.allclose(mid, schedule.add_noise(x0, torch.full((3,), 400), noise), atol=1e-5)
 
 
-@pytest.mark.parametrize("frame_identity", [False, True])
-def test_streaming_gives_the_same_keypoints_as_offline(frame_identity):
+@pytest.mark.parametrize("path", [None, "frame_identity", "exemplar_attention"])
+def test_streaming_gives_the_same_keypoints_as_offline(path):
     rig = default_rig()
-    body, hand = tiny(part="body", temporal_layers=2, prior="exemplar", frame_identity=frame_identity), tiny(part="hand")
+    body, hand = tiny(part="body", temporal_layers=2, prior="exemplar", **({path: True} if path else {})), tiny(part="hand")
     _styled(body)
-    if frame_identity:
+    if path == "frame_identity":
         torch.nn.init.normal_(body.frame_identity.weight, std=0.5)
+    if path == "exemplar_attention":
+        for layer in body.temporal:
+            torch.nn.init.normal_(layer.exemplars.attention.out_proj.weight, std=0.5)
     g = torch.Generator().manual_seed(3)
     detections = torch.rand(30, 2, 56, 3, generator=g) * torch.tensor([256.0, 256.0, 1.0])
     poses = torch.eye(4).repeat(30, 2, 1, 1)

@@ -38,12 +38,19 @@ class DenoiserConfig:
     # that lifting each frame can use the person's proportions and posture (zero-initialised:
     # a model without it fine-tunes into one with it from the same function)
     frame_identity: bool = False
+    # an exemplar model: every temporal layer also cross-attends from each frame to the
+    # exemplars one by one (their encodings before the max-pool), so that a frame can take
+    # posture from the exemplar it resembles, which one pooled feature cannot say
+    # (zero-initialised, as frame_identity)
+    exemplar_attention: bool = False
 
     def __post_init__(self) -> None:
         if self.part not in PARTS:
             raise ValueError(f"part must be one of {PARTS}, got {self.part!r}")
         if self.prior not in PRIORS:
             raise ValueError(f"prior must be one of {PRIORS}, got {self.prior!r}")
+        if self.exemplar_attention and self.prior != "exemplar":
+            raise ValueError(f"exemplar attention needs the exemplar prior, not {self.prior!r}")
         if self.dim % self.graph_heads or self.dim % self.temporal_heads or (self.dim // self.temporal_heads) % 2:
             raise ValueError("dim must divide into the heads, with an even width per temporal head (RoPE)")
 

@@ -7,6 +7,7 @@ Shapes: B batch, T frames, N keypoints of the model's part, D feature width.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import torch
 from torch import nn
@@ -156,47 +157,87 @@ class CausalWindowAttention(nn.Module):
         return self._attend(q, keys, values, valid), (k[:, :, keep:], v[:, :, keep:])
 
 
+class Identity(NamedTuple):
+    """An encoded prior: AdaIN's identity feature (B, D) and, for exemplar attention, the
+    exemplars' own encodings (B, E, D) (None without it)."""
+
+    feature: torch.Tensor
+    exemplars: torch.Tensor | None = None
+
+
+class ExemplarAttention(nn.Module):
+    """Each frame (B, T, D) attends over the person's exemplar encodings (B, E, D); the
+    output projection starts at zero, so an untrained path changes nothing."""
+
+    def __init__(self, dim: int, heads: int) -> None:
+        super().__init__()
+        self.norm = nn.LayerNorm(dim)
+        self.attention = nn.MultiheadAttention(dim, heads, batch_first=True)
+        nn.init.zeros_(self.attention.out_proj.weight)
+        nn.init.zeros_(self.attention.out_proj.bias)
+
+    def forward(self, x: torch.Tensor, exemplars: torch.Tensor) -> torch.Tensor:
+        return self.attention(self.norm(x), exemplars, exemplars, need_weights=False)[0]
+
+
 class TemporalLayer(nn.Module):
-    def __init__(self, dim: int, heads: int, window: int, conditioned: bool, dropout: float = 0.0) -> None:
+    def __init__(self, dim: int, heads: int, window: int, conditioned: bool, dropout: float = 0.0,
+                 exemplar_attention: bool = False) -> None:
         super().__init__()
         self.norm1, self.norm2 = AdaIN(dim, conditioned), AdaIN(dim, conditioned)
         self.attention = CausalWindowAttention(dim, heads, window)
+        self.exemplars = ExemplarAttention(dim, heads) if exemplar_attention else None
         self.mlp = nn.Sequential(nn.Linear(dim, 2 * dim), nn.GELU(), nn.Dropout(dropout), nn.Linear(2 * dim, dim))
 
-    def forward(self, x, identity):
-        x = x + self.attention(self.norm1(x, identity))
-        return x + self.mlp(self.norm2(x, identity))
+    def _after_attention(self, x, identity: Identity | None):
+        if self.exemplars is not None:
+            x = x + self.exemplars(x, identity.exemplars)
+        return x + self.mlp(self.norm2(x, _feature(identity)))
 
-    def step(self, x, identity, cache):
-        h, cache = self.attention.step(self.norm1(x, identity), cache)
-        x = x + h
-        return x + self.mlp(self.norm2(x, identity)), cache
+    def forward(self, x, identity: Identity | None):
+        x = x + self.attention(self.norm1(x, _feature(identity)))
+        return self._after_attention(x, identity)
+
+    def step(self, x, identity: Identity | None, cache):
+        h, cache = self.attention.step(self.norm1(x, _feature(identity)), cache)
+        return self._after_attention(x + h, identity), cache
+
+
+def _feature(identity: Identity | None) -> torch.Tensor | None:
+    return None if identity is None else identity.feature
 
 
 class IdentityEncoder(nn.Module):
-    """A prior -> (B, D) identity feature. Exemplars: a shared MLP over the N example
-    poses, max-pooled (order-free); height, shape and bone lengths: an MLP. A learned
-    null feature stands in when the prior is withheld."""
+    """A prior -> `Identity`. Exemplars: a shared MLP over the N example poses, max-pooled
+    (order-free); height, shape and bone lengths: an MLP. A learned null feature stands in
+    when the prior is withheld. `exemplar_tokens`: also the exemplars' encodings before the
+    pool, for exemplar attention, with a learned null encoding when the prior is withheld."""
 
-    def __init__(self, kind: str, dim: int) -> None:
+    def __init__(self, kind: str, dim: int, exemplar_tokens: bool = False) -> None:
         super().__init__()
         self.kind = kind
         self.encode = Mlp2(PRIOR_FEATURES[kind], dim)
         self.head = Mlp2(dim, dim)
         self.null = nn.Parameter(torch.zeros(dim))
+        self.null_exemplar = nn.Parameter(torch.zeros(dim)) if exemplar_tokens else None
 
-    def forward(self, prior: torch.Tensor | None, batch: int, withheld: torch.Tensor | None = None) -> torch.Tensor:
+    def forward(self, prior: torch.Tensor | None, batch: int, withheld: torch.Tensor | None = None) -> Identity:
         """prior: (B, 10, 56, 3) exemplars or (B, F) values; None: the null feature."""
         if prior is None:
-            return self.null.expand(batch, -1)
+            tokens = None if self.null_exemplar is None else self.null_exemplar.expand(batch, 1, -1)
+            return Identity(self.null.expand(batch, -1), tokens)
         if self.kind == "exemplar":
-            feature = self.encode(prior.flatten(2)).amax(dim=1)
+            encoded = self.encode(prior.flatten(2))  # (B, E, D)
+            feature = encoded.amax(dim=1)
         else:
-            feature = self.encode(prior)
+            encoded = feature = self.encode(prior)
         feature = self.head(feature)
+        tokens = encoded if self.null_exemplar is not None else None
         if withheld is not None:
             feature = torch.where(withheld[:, None], self.null.expand_as(feature), feature)
-        return feature
+            if tokens is not None:
+                tokens = torch.where(withheld[:, None, None], self.null_exemplar.expand_as(tokens), tokens)
+        return Identity(feature, tokens)
 
 
 class Denoiser(nn.Module):
@@ -225,14 +266,15 @@ class Denoiser(nn.Module):
         self.frame_head = nn.Linear(d, 3)
         self.pool = nn.Linear(n * d, d)
         conditioned = config.prior != "none"
-        self.identity = IdentityEncoder(config.prior, d) if conditioned else None
+        self.identity = IdentityEncoder(config.prior, d, config.exemplar_attention) if conditioned else None
         self.frame_identity = None
         if conditioned and config.frame_identity:
             self.frame_identity = nn.Linear(d, d)
             nn.init.zeros_(self.frame_identity.weight)
             nn.init.zeros_(self.frame_identity.bias)
         self.temporal = nn.ModuleList(
-            TemporalLayer(d, config.temporal_heads, config.window, conditioned, config.dropout)
+            TemporalLayer(d, config.temporal_heads, config.window, conditioned, config.dropout,
+                          config.exemplar_attention)
             for _ in range(config.temporal_layers)
         )
         self.norm = nn.LayerNorm(d)
@@ -249,26 +291,26 @@ class Denoiser(nn.Module):
     def denormalize(self, x: torch.Tensor) -> torch.Tensor:
         return x * self.target_std + self.target_mean
 
-    def frame_features(self, x_k, observations, camera, k, upper=None, identity=None):
-        """Per-frame encoding: (B, T, N, 3) ... [, identity (B, D)] -> tokens (B, T, D) and frame estimate."""
+    def frame_features(self, x_k, observations, camera, k, upper=None, identity: Identity | None = None):
+        """Per-frame encoding: (B, T, N, 3) ... [, identity] -> tokens (B, T, D) and frame estimate."""
         b, t = x_k.shape[:2]
         tokens = self.token(torch.cat([x_k, observations[:, :, self.keypoints]], dim=-1)) + self.joint_embedding
         frame = self.camera(camera[..., : self.camera_inputs]) + self.time(sinusoidal(k, self.config.dim))[:, None]
         if self.upper is not None:
             frame = frame + self.upper(upper.flatten(2))
         if self.frame_identity is not None:
-            frame = frame + self.frame_identity(identity)[:, None]
+            frame = frame + self.frame_identity(identity.feature)[:, None]
         h = (tokens + frame[:, :, None]).flatten(0, 1)  # (B T, N, D)
         for block in self.blocks:
             h = block(h)
         frame_estimate = self.frame_head(h).view(b, t, self.count, 3)
         return self.pool(h.flatten(1)).view(b, t, -1), frame_estimate
 
-    def identity_feature(self, prior, batch: int, withheld=None):
+    def identity_feature(self, prior, batch: int, withheld=None) -> Identity | None:
         return None if self.identity is None else self.identity(prior, batch, withheld)
 
     def forward(self, x_k, observations, camera, k, upper=None, prior=None, withheld=None, identity=None):
-        """`identity`, when given, is an already encoded prior (B, D) and replaces `prior`."""
+        """`identity`, when given, is an already encoded prior (`identity_feature`) and replaces `prior`."""
         if identity is None:
             identity = self.identity_feature(prior, x_k.shape[0], withheld)
         h, frame_estimate = self.frame_features(x_k, observations, camera, k, upper, identity)

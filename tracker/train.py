@@ -189,22 +189,34 @@ def validate(model: Denoiser, loader, rig: StereoRig, schedule: NoiseSchedule, s
     return {"val_mpjpe_mm": float(sum(errors) / max(1, len(errors)))}
 
 
+GROWN_PATHS = ("frame_identity", "exemplar_attention")  # zero-initialised paths a fine-tune may add
+
+
+def _grown_weight(key: str) -> bool:
+    """Whether `key` belongs to a path of GROWN_PATHS (absent from a model without it)."""
+    parts = key.split(".")
+    return parts[0] == "frame_identity" or key.startswith("identity.null_exemplar") or \
+        (parts[0] == "temporal" and parts[2] == "exemplars")
+
+
 def load_initial_weights(model: Denoiser, init_path: str | Path) -> None:
     """Fine-tuning's start: the weights of `init_path`, a checkpoint of the same model, of
-    the same without the frame identity path, which then starts at zero (the same function),
-    or of the same with another identity prior, whose encoder (`identity.encode`, the layers
-    that read the prior's own values) then starts fresh."""
+    the same without the frame identity or exemplar attention paths, which then start at
+    zero (the same function), or of the same with another identity prior, whose encoder
+    (`identity.encode`, the layers that read the prior's own values) then starts fresh."""
     initial, _ = load_checkpoint(init_path)
-    comparable = replace(initial.config, frame_identity=model.config.frame_identity)
-    new_prior = "none" not in (comparable.prior, model.config.prior) and comparable.prior != model.config.prior
-    if new_prior:
-        comparable = replace(comparable, prior=model.config.prior)
+    new_prior = "none" not in (initial.config.prior, model.config.prior) and initial.config.prior != model.config.prior
+    comparable = replace(initial.config, prior=model.config.prior) if new_prior else initial.config
+    try:
+        comparable = replace(comparable, **{name: getattr(model.config, name) for name in GROWN_PATHS})
+    except ValueError:  # a path its prior cannot have: another model
+        comparable = None
     if comparable != model.config:
         raise ValueError(f"{init_path} holds another model ({initial.config}), not {model.config}")
-    fresh = ("identity.encode.",) if new_prior else ()
+    fresh = ("identity.encode.",) if new_prior else ()  # str.startswith(()) is False
     weights = {key: value for key, value in initial.state_dict().items() if not (fresh and key.startswith(fresh))}
     missing, unexpected = model.load_state_dict(weights, strict=False)
-    if unexpected or any(not key.startswith(("frame_identity.", *fresh)) for key in missing):
+    if unexpected or any(not (_grown_weight(key) or key.startswith(fresh)) for key in missing):
         raise ValueError(f"{init_path}: weights do not match the model (missing {missing}, unexpected {unexpected})")
 
 
