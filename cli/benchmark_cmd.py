@@ -56,7 +56,9 @@ def add_parser(sub) -> None:
                            "+ Exemplar-dagger; then the exemplar rows of the control's steps trained on exemplars "
                            f"corrupted as enrolment's are ({ENROLMENT_NOISE}, `rewind distill --exemplar-noise`), "
                            "and the no-prior and exemplar rows of the control's steps with exemplar attention "
-                           f"besides AdaIN ({EXEMPLAR_ATTENTION}, `rewind distill --exemplar-attention`).",
+                           f"besides AdaIN ({EXEMPLAR_ATTENTION}, `rewind distill --exemplar-attention`); "
+                           "last, + Bone lengths and the exemplar rows with the output held to the bone lengths "
+                           "their prior gives (`tracker.bone_lengths`).",
                            "test"),
         "ablation": ("Table 2: no diffusion, joint body-hand, one step without distillation, REWIND, multi-step",
                      "The paper's Table 2 rows, none of them using a prior: plain regression, one model for all "
@@ -236,7 +238,15 @@ def _student_prior_rows(directory: Path, enrolled: bool = False):
             ("REWIND student fine-tuned as the control with exemplar attention, no prior",
              _cascade(directory, EXEMPLAR_ATTENTION, hand)),
             *[(f"{label}, with exemplar attention", method)
-              for label, method in _exemplar_prior_rows(directory, EXEMPLAR_ATTENTION, hand, enrolled)]]
+              for label, method in _exemplar_prior_rows(directory, EXEMPLAR_ATTENTION, hand, enrolled)],
+            # the priors that give bone lengths, the output held to them (tracker.bone_lengths)
+            ("+ Bone lengths, held to them", _cascade(directory, f"{STUDENT_PRIORS}-bones", hand, use_prior=True,
+                                                      hold_bone_lengths=True)),
+            *[(f"{label}, held to their bone lengths", method)
+              for label, method in _exemplar_prior_rows(directory, control, hand, enrolled, hold_bone_lengths=True)],
+            *[(f"{label}, trained on enrolment-like exemplars, held to their bone lengths", method)
+              for label, method in _exemplar_prior_rows(directory, ENROLMENT_NOISE, hand, enrolled,
+                                                        hold_bone_lengths=True)]]
 
 
 def _ablation_rows(directory: Path):
@@ -404,10 +414,12 @@ def synthetic_stream(frames: int):
     return detections, poses
 
 
-def streaming_latencies_ms(tracker, detections, poses) -> list[float]:
-    """Sorted milliseconds of each `tracker.step` over the stream, after a 20-frame warm-up."""
+def streaming_latencies_ms(tracker, detections, poses, prior=None) -> list[float]:
+    """Sorted milliseconds of each `tracker.step` over the stream, after a 20-frame warm-up,
+    tracking the person of `prior` (an IdentityPrior, or nobody in particular)."""
+    tracker.reset(prior)
     tracker.run(detections[:20], poses[:20])
-    tracker.reset()
+    tracker.reset(prior)
     latencies = []
     for d, p in zip(detections, poses):
         start = time.perf_counter()

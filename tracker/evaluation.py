@@ -38,6 +38,7 @@ class Method:
     # "tracked-clip": poses of the tracked clip itself (`tracked_clip_exemplars`)
     exemplars: str = "truth"
     exemplar_count: int = 10  # how many of the pool's poses (the supplement's 5 / 10 / 25 study)
+    hold_bone_lengths: bool = False  # the output held to the prior's bone lengths (tracker.bone_lengths)
     mean_pose: np.ndarray | None = None
 
 
@@ -120,7 +121,8 @@ def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_c
     for seed in range(1 if method.deterministic or method.body is None else seeds):
         totals, frames = {}, {}
         tracker = None if method.body is None else Tracker(method.body, method.hand, rig, method.body_steps,
-                                                           method.hand_steps, seed)
+                                                           method.hand_steps, seed,
+                                                           hold_bone_lengths=method.hold_bone_lengths)
         for k, (simulated, poses, keypoints, identity, clip_seed) in enumerate(split_clips(root, split)):
             if max_clips is not None and k >= max_clips:
                 break

@@ -14,6 +14,7 @@ import torch
 
 from body.cameras import StereoRig
 from body.identity import IdentityPrior
+from tracker.bone_lengths import PRIORS_WITH_LENGTHS, hold_bone_lengths, person_bone_lengths
 from tracker.config import DiffusionConfig
 from tracker.diffusion import NoiseSchedule
 from tracker.features import (
@@ -52,12 +53,18 @@ class _ModelState:
 
 class Tracker:
     def __init__(self, body: Denoiser, hand: Denoiser | None, rig: StereoRig, body_steps: int = 10,
-                 hand_steps: int = 10, seed: int = 0, diffusion: DiffusionConfig = DiffusionConfig()) -> None:
+                 hand_steps: int = 10, seed: int = 0, diffusion: DiffusionConfig = DiffusionConfig(),
+                 hold_bone_lengths: bool = False) -> None:
+        """`hold_bone_lengths`: each output body bone takes the length the person's prior
+        gives (`tracker.bone_lengths`), for a body model whose prior gives lengths."""
         if body.config.part not in ("body", "joint"):
             raise ValueError(f"the first model must be a body or joint model, not {body.config.part}")
         if hand is not None and (hand.config.part != "hand" or body.config.part == "joint"):
             raise ValueError("a hand model follows a body model")
-        self.rig, self.seed = rig, seed
+        if hold_bone_lengths and body.config.prior not in PRIORS_WITH_LENGTHS:
+            raise ValueError(f"holding bone lengths needs a body model whose prior gives them "
+                             f"({', '.join(PRIORS_WITH_LENGTHS)}), not {body.config.prior!r}")
+        self.rig, self.seed, self.hold_bone_lengths = rig, seed, hold_bone_lengths
         self.schedule = NoiseSchedule(diffusion)
         self.models = [_ModelState(body.eval(), self._steps(body, body_steps))]
         if hand is not None:
@@ -74,6 +81,9 @@ class Tracker:
         self.frame = 0
         self.sequence = sequence
         self.previous: torch.Tensor | None = None
+        self.bone_lengths = None  # (12,) metres, while held to a person's
+        if self.hold_bone_lengths and prior is not None:
+            self.bone_lengths = torch.as_tensor(person_bone_lengths(self.models[0].model.config.prior, prior))
         with torch.no_grad():
             for state in self.models:
                 state.identity = state.model.identity_feature(prior_input(state.model.config.prior, prior), 1)
@@ -113,8 +123,10 @@ class Tracker:
 
     def _to_world(self, outputs, frames, body_local):
         if len(outputs) == 2:
-            return to_keypoints("hand", outputs[1], frames, body_local)
-        return to_keypoints(self.models[0].model.config.part, outputs[0], frames)
+            world = to_keypoints("hand", outputs[1], frames, body_local)
+        else:
+            world = to_keypoints(self.models[0].model.config.part, outputs[0], frames)
+        return world if self.bone_lengths is None else hold_bone_lengths(world, self.bone_lengths.to(world.dtype))
 
     @torch.no_grad()
     def run(self, detections: torch.Tensor, camera_poses: torch.Tensor) -> torch.Tensor:
