@@ -189,6 +189,10 @@ def add_parser(sub) -> None:
     track.add_argument("--input", choices=("images", "keypoints"),
                        help="track from the clip's stereo images (the image front-end finds the 2D keypoints) or "
                             "from its keypoints2d.json (default: images when the clip has them)")
+    track.add_argument("--hold-bone-lengths", action="store_true",
+                       help="with a profile and the exemplar or bones prior: set every body bone of the output to "
+                            "the person's length (the mean over the profile's exemplar poses, or its bone "
+                            "lengths), along the bone's tracked direction; the fingers follow their wrists")
     track.add_argument("--seed", type=int, default=0, help="diffusion noise seed")
     track.add_argument("--viz", metavar="OUT.mp4", help="also write a video: both views with the projected skeleton "
                                                         "beside a 3D view of it")
@@ -434,6 +438,7 @@ def run_track(args: argparse.Namespace) -> int:
 
     from body.keypoint_file import KeypointSequence, save_keypoints
     from body.clip import load_clip
+    from tracker.bone_lengths import PRIORS_WITH_LENGTHS
     from tracker.pipeline import InputError, ModelError, clip_detections, clip_inputs, track_clip
 
     clip = load_clip(args.clip)
@@ -443,6 +448,9 @@ def run_track(args: argparse.Namespace) -> int:
     except InputError as e:
         raise CommandError(str(e)) from None
     cascade = _cascade(args, prior, inputs)  # every flag is checked before the images are read
+    if args.hold_bone_lengths and (prior is None or getattr(cascade, "prior", "none") not in PRIORS_WITH_LENGTHS):
+        raise CommandError("--hold-bone-lengths takes the lengths from a profile: give --profile or --profile-id, "
+                           f"with --prior {' or '.join(PRIORS_WITH_LENGTHS)}")
     torch.set_num_threads(2)  # the image network's convolutions use both cores
     start = time.perf_counter()
     try:
@@ -455,7 +463,8 @@ def run_track(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     try:
         keypoints = track_clip(cascade, clip.rig, detections, clip.camera_poses, prior,
-                               use_prior=args.prior != "none", seed=args.seed)
+                               use_prior=args.prior != "none", seed=args.seed,
+                               hold_bone_lengths=args.hold_bone_lengths)
     except ModelError as e:
         raise CommandError(str(e)) from None
     seconds = time.perf_counter() - start

@@ -73,8 +73,9 @@ class Cascade:
     def prior(self) -> str:
         return self.body.config.prior
 
-    def tracker(self, rig: StereoRig, seed: int = 0) -> Tracker:
-        return Tracker(self.body, self.hand, rig, self.body_steps, self.hand_steps, seed)
+    def tracker(self, rig: StereoRig, seed: int = 0, hold_bone_lengths: bool = False) -> Tracker:
+        return Tracker(self.body, self.hand, rig, self.body_steps, self.hand_steps, seed,
+                       hold_bone_lengths=hold_bone_lengths)
 
 
 @dataclass(frozen=True)
@@ -164,17 +165,26 @@ def _shipped_mean_pose() -> np.ndarray:
 
 
 def track_clip(cascade: Cascade | Baseline, rig: StereoRig, keypoints2d: np.ndarray, camera_poses: np.ndarray,
-               prior: IdentityPrior | None = None, use_prior: bool = True, seed: int = 0) -> np.ndarray:
+               prior: IdentityPrior | None = None, use_prior: bool = True, seed: int = 0,
+               hold_bone_lengths: bool = False) -> np.ndarray:
     """(T, 2, 56, 3) detections, (T, 2, 4, 4) camera poses -> (T, 56, 3) world keypoints.
     The whole clip goes through each sampling step at once: still causal, and the same
-    numbers as streaming it frame by frame (`Tracker.step`), many times faster."""
+    numbers as streaming it frame by frame (`Tracker.step`), many times faster.
+    `hold_bone_lengths`: every body bone takes the length the prior gives (tracker.bone_lengths)."""
     if isinstance(cascade, Baseline):
         if use_prior and prior is not None:
             raise ModelError(f"the {cascade.name} baseline takes no identity prior")
+        if hold_bone_lengths:
+            raise ModelError(f"the {cascade.name} baseline has no bone lengths to hold")
         return cascade.track(rig, keypoints2d, camera_poses)
     if use_prior and prior is not None and cascade.prior == "none":
         raise ModelError("this model takes no identity prior")
-    tracker = cascade.tracker(rig, seed)
+    if hold_bone_lengths and (prior is None or not use_prior):
+        raise ModelError("holding bone lengths needs a person's profile to take them from")
+    try:
+        tracker = cascade.tracker(rig, seed, hold_bone_lengths)
+    except ValueError as e:
+        raise ModelError(str(e)) from None
     with torch.no_grad():
         tracker.reset(prior if use_prior else None)
         return tracker.run_offline(torch.as_tensor(keypoints2d), torch.as_tensor(camera_poses)).double().numpy()
