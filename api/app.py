@@ -292,16 +292,22 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         viz: Annotated[bool, Form(description="also return the visualisation video")] = False,
         input: Annotated[Input | None, Form(description="track from the images (the image front-end) or from "
                                                         "keypoints2d; default: images when given")] = None,
+        hold_bone_lengths: Annotated[bool, Form(description="set every body bone to the identity's own length "
+                                                            "(exemplar or bones prior)")] = False,
         who: ApiKey | None = Depends(owner),
     ):
         if prior not in (None, "none") and identity_id is None:
             raise HTTPException(422, f"prior {prior} conditions on an enrolled identity: give identity_id")
+        if hold_bone_lengths and (identity_id is None or prior == "none"):
+            raise HTTPException(422, "hold_bone_lengths takes the lengths from an enrolled identity: give identity_id")
         if model in BASELINES and identity_id is not None and prior != "none":
             raise HTTPException(422, f"model {model} takes no identity prior: leave out identity_id")
         uploads = {"rig": rig, "poses": poses, "keypoints2d": keypoints2d, "left": left, "right": right}
-        return await _run(lambda: _track_request(uploads, identity_id, who, prior, model, seed, viz, input))
+        return await _run(lambda: _track_request(uploads, identity_id, who, prior, model, seed, viz, input,
+                                                 hold_bone_lengths))
 
-    def _track_request(uploads: dict, identity_id: str | None, who: ApiKey | None, prior, model, seed, viz, inputs):
+    def _track_request(uploads: dict, identity_id: str | None, who: ApiKey | None, prior, model, seed, viz, inputs,
+                       hold_bone_lengths=False):
         with watch.using(identity_id) as deleted:  # registered first: a delete from here on is seen
             identity = own_profile(identity_id, who).identity if identity_id else None
             with workspace.folder() as root:
@@ -315,22 +321,26 @@ def create_app(settings: Settings | None = None) -> FastAPI:
                     clip = loader.load(root, limits)
                 except Refused as e:
                     raise HTTPException(e.status, e.detail) from None
-                out = _track(clip, identity, prior, model, seed, viz, inputs)
+                out = _track(clip, identity, prior, model, seed, viz, inputs, hold_bone_lengths)
             if deleted.is_set():
                 raise HTTPException(409, f"profile {identity_id} was deleted while this clip was tracked")
             return out
 
-    def _track(clip, identity, prior, model, seed, viz, inputs):
+    def _track(clip, identity, prior, model, seed, viz, inputs, hold_bone_lengths=False):
         from body.keypoint_file import KeypointSequence
+        from tracker.bone_lengths import PRIORS_WITH_LENGTHS
         from tracker.pipeline import InputError, ModelError, clip_detections, clip_inputs, shipped_cascade, track_clip
 
         start = time.perf_counter()
         try:
             inputs = clip_inputs(clip, inputs)
             cascade = shipped_cascade(model, prior, inputs)  # before the images are read
+            if hold_bone_lengths and getattr(cascade, "prior", "none") not in PRIORS_WITH_LENGTHS:
+                raise ModelError(f"hold_bone_lengths needs the prior {' or '.join(PRIORS_WITH_LENGTHS)}, whose "
+                                 "bone lengths it holds")
             detections, inputs = clip_detections(clip, inputs)
             keypoints = track_clip(cascade, clip.rig, detections, clip.camera_poses, identity,
-                                   use_prior=prior != "none", seed=seed)
+                                   use_prior=prior != "none", seed=seed, hold_bone_lengths=hold_bone_lengths)
         except (InputError, ModelError) as e:
             raise HTTPException(422, str(e).replace(f"{clip.root}/", "").replace(str(clip.root), "the clip")) from None
         seconds = time.perf_counter() - start

@@ -85,6 +85,31 @@ def test_track_with_and_without_a_profile(server, enrolment_photos, clip):
     assert np.abs(np.subtract(results["exemplar"]["keypoints"], results["none"]["keypoints"])).max() > 1e-4
 
 
+def test_track_holds_the_bone_lengths_of_the_identity_only_when_asked(server, enrolment_photos, clip):
+    from tracker.bone_lengths import BONES, person_bone_lengths
+    from body.identity import IdentityPrior
+
+    url, _ = server
+    profile = _enrol(url, enrolment_photos).json()["id"]
+    identity = IdentityPrior.from_dict(httpx.get(f"{url}/identities/{profile}").json()["identity"])
+    parents, children = (list(side) for side in zip(*BONES))
+    lengths = {}
+    for hold in (False, True):
+        r = httpx.post(f"{url}/track", files=_clip_files(clip), timeout=60,
+                       data={"identity_id": profile, "prior": "exemplar", "hold_bone_lengths": str(hold).lower()})
+        assert r.status_code == 200, r.text
+        keypoints = np.array(r.json()["keypoints"])
+        lengths[hold] = np.linalg.norm(keypoints[:, children] - keypoints[:, parents], axis=-1)
+    expected = person_bone_lengths("exemplar", identity)
+    assert np.allclose(lengths[True], expected, atol=1e-4) and not np.allclose(lengths[False], expected, atol=1e-3)
+    r = httpx.post(f"{url}/track", files=_clip_files(clip), data={"hold_bone_lengths": "true"}, timeout=60)
+    assert r.status_code == 422
+    assert r.json()["detail"] == "hold_bone_lengths takes the lengths from an enrolled identity: give identity_id"
+    r = httpx.post(f"{url}/track", files=_clip_files(clip), timeout=60,
+                   data={"identity_id": profile, "prior": "height", "hold_bone_lengths": "true"})
+    assert r.status_code == 422 and "hold_bone_lengths needs the prior exemplar or bones" in r.json()["detail"]
+
+
 def test_a_prior_without_a_profile_is_refused(server, clip):
     url, _ = server
     r = httpx.post(f"{url}/track", files=_clip_files(clip), data={"prior": "exemplar"}, timeout=60)
