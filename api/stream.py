@@ -7,9 +7,10 @@ Protocol (JSON text messages):
                "input": "keypoints" (default) | "images": the 2D keypoints sent are the
                toolkit's image front-end's (then the student and onestep models are
                the pairs fine-tuned on its detections, as `POST /track` tracking images
-               runs),
+               runs), "hold_bone_lengths": false (default) | true: every body bone at
+               the identity's own length (as `POST /track` with it),
                "api_key": when the server has keys and no X-API-Key header was sent}
-    server -> {"ready": true, "model": ..., "prior": ..., "input": ...}
+    server -> {"ready": true, "model": ..., "prior": ..., "input": ..., "hold_bone_lengths": ...}
     client -> {"keypoints2d": [2 x 56 x [u, v, confidence]], "camera_poses": [2 x 4x4]}
     server -> {"frame": t, "keypoints": 56 x [x, y, z], "ms": compute time}
     ...
@@ -107,11 +108,20 @@ def _open(hello: dict, key, settings, store):
     seed = hello.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**31:
         raise _Bad("seed: expected an integer from 0 to 2^31 - 1")
-    tracker = cascade.tracker(rig, seed)
     use = identity is not None and prior != "none"
+    hold = hello.get("hold_bone_lengths", False)
+    if not isinstance(hold, bool):
+        raise _Bad("hold_bone_lengths: expected true or false")
+    if hold and not use:
+        raise _Bad("hold_bone_lengths takes the lengths from an enrolled identity: give identity_id")
+    try:
+        tracker = cascade.tracker(rig, seed, hold)
+    except ValueError as e:  # a prior that gives no bone lengths
+        raise _Bad(str(e)) from None
     with torch.no_grad():
         tracker.reset(identity if use else None)
-    return tracker, {"model": model, "prior": cascade.prior if use else "none", "input": inputs}
+    return tracker, {"model": model, "prior": cascade.prior if use else "none", "input": inputs,
+                     "hold_bone_lengths": hold}
 
 
 def _step(gate, tracker, detections, poses):

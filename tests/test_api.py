@@ -169,6 +169,22 @@ def test_the_stream_answers_every_frame_as_the_offline_track_does(server, clip):
     assert np.abs(streamed - offline[:10]).max() < 1e-4
 
 
+def test_a_stream_holds_the_bone_lengths_as_the_offline_track_does(server, enrolment_photos, clip):
+    from websockets.sync.client import connect
+
+    url, _ = server
+    profile = _enrol(url, enrolment_photos).json()["id"]
+    offline = httpx.post(f"{url}/track", files=_clip_files(clip), timeout=60,
+                         data={"identity_id": profile, "hold_bone_lengths": "true"}).json()["keypoints"]
+    with _stream(url, clip, identity_id=profile, hold_bone_lengths=True) as (_, ready, streamed):
+        assert ready["hold_bone_lengths"] is True and ready["prior"] == "exemplar"
+    assert np.abs(streamed - np.array(offline)[:10]).max() < 1e-4
+    with connect(url.replace("http", "ws") + "/track/stream") as ws:
+        ws.send(json.dumps({"rig": json.loads((clip / "rig.json").read_text()), "hold_bone_lengths": True}))
+        assert json.loads(ws.recv())["error"] == ("hold_bone_lengths takes the lengths from an enrolled identity: "
+                                                  "give identity_id")
+
+
 def test_a_stream_of_the_front_ends_keypoints_runs_the_student_fine_tuned_on_them(server, clip):
     from body.clip import load_clip
     from tracker.pipeline import clip_detections, shipped_cascade, track_clip
