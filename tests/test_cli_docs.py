@@ -66,8 +66,10 @@ def test_profiles_show_prints_what_the_readme_says(tmp_path, capsys):
 def test_the_stream_handshake_and_the_viz_answer_are_documented():
     stream = (REPO / "api" / "stream.py").read_text()
     assert 'send_json({"ready": True, **setup})' in stream
-    assert '{"model": model, "prior": cascade.prior if use else "none", "input": inputs}' in stream
-    assert '`{"ready": true, "model": ..., "prior": ..., "input": ...}`' in " ".join(README.split())
+    assert ('{"model": model, "prior": cascade.prior if use else "none", "input": inputs, "hold_bone_lengths": hold}'
+            in " ".join(stream.split()))
+    assert ('`{"ready": true, "model": ..., "prior": ..., "input": ..., "hold_bone_lengths": ...}`'
+            in " ".join(README.split()))
     assert "viz_mp4_base64" in (REPO / "api" / "app.py").read_text() and "-F viz=true" in README
     assert "`viz_mp4_base64`" in README
 
