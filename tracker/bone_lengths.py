@@ -16,6 +16,7 @@ import torch
 
 from body import skeleton
 from body.identity import IdentityPrior
+from body.models.base import segment_lengths
 
 # parent first: each bone's parent joint is placed before the bone is (the hips' width first)
 BONES = skeleton.BODY_BONES  # (12,) (parent, child) index pairs
@@ -28,10 +29,8 @@ _FINGERS = ((skeleton.INDEX["left_wrist"], list(skeleton.LEFT_FINGERS)),
 def person_bone_lengths(kind: str, prior: IdentityPrior) -> np.ndarray:
     """(12,) the body bone lengths (m) of BONES that a `kind` prior gives of this person."""
     if kind == "exemplar":
-        poses = prior.exemplars  # (N, 56, 3)
-        parents, children = (list(side) for side in zip(*BONES))
-        return np.linalg.norm(poses[:, children] - poses[:, parents], axis=-1).mean(axis=0)
-    if kind == "bones":
+        return segment_lengths(torch.as_tensor(prior.exemplars), BONES).mean(dim=0).numpy()  # over (N, 56, 3)
+    if kind == "bones":  # the profile's lengths follow skeleton.BONES, the body's first
         return np.asarray(prior.bone_lengths[: len(BONES)], dtype=np.float64)
     raise ValueError(f"a {kind!r} prior gives no bone lengths; only {PRIORS_WITH_LENGTHS} do")
 
