@@ -42,6 +42,8 @@ def add_parser(sub) -> None:
     train.add_argument("--batch-size", type=int, default=32)
     train.add_argument("--lr", type=float, default=2e-3)
     train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--init", metavar="MODEL.pt",
+                       help="start from this network's weights (a fine-tune, e.g. on another benchmark's frames)")
     train.add_argument("--threads", type=int, default=2, help="torch threads (default 2)")
     train.add_argument("--json", action="store_true", help="print a JSON summary")
     train.set_defaults(run=run_train)
@@ -121,9 +123,15 @@ def run_train(args: argparse.Namespace) -> int:
             raise CommandError(f"--{flag.replace('_', '-')} {value}: not a frame set (build it with `rewind synth frames`)")
     if args.steps < 1 or args.batch_size < 1:
         raise CommandError("--steps and --batch-size must be >= 1")
+    if args.init and not Path(args.init).is_file():
+        raise CommandError(f"--init {args.init}: no such checkpoint")
     config = HeatmapTrainConfig(kind=args.kind, data=args.data, val_data=args.val_data, steps=args.steps,
-                                batch_size=args.batch_size, lr=args.lr, seed=args.seed, threads=args.threads)
-    best = train(args.out, EGO_NET if args.kind == "ego" else PHOTO_NET, config, progress=not args.json)
+                                batch_size=args.batch_size, lr=args.lr, seed=args.seed, threads=args.threads,
+                                init=args.init)
+    try:
+        best = train(args.out, EGO_NET if args.kind == "ego" else PHOTO_NET, config, progress=not args.json)
+    except ValueError as error:  # an --init network of another architecture
+        raise CommandError(str(error)) from error
     summary = {"out": str(args.out), "best": str(best), "config": dataclasses.asdict(config)}
     if args.json:
         print_json(summary)

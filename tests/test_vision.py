@@ -155,3 +155,21 @@ def test_training_resumes_where_it_stopped_and_lands_on_the_same_weights(tmp_pat
     records = [json.loads(line) for line in (tmp_path / "whole" / "metrics.jsonl").read_text().splitlines()]
     assert [r["step"] for r in records if "val" in r] == [2, 4]
     assert (tmp_path / "whole" / "best.pt").is_file()
+
+
+def test_a_fine_tune_starts_from_the_init_networks_weights_and_refuses_another_architecture(tmp_path):
+    from vision.train import train
+
+    data = str(_ego_frame_set(tmp_path / "frames"))
+    start = HeatmapNet(TINY)
+    torch.nn.init.constant_(next(start.parameters()), 0.25)  # unlike any fresh network's
+    save_checkpoint(tmp_path / "start.pt", start)
+    config = HeatmapTrainConfig(kind="ego", data=data, steps=1, batch_size=2, lr=0.0, warmup_steps=1, threads=1,
+                                init=str(tmp_path / "start.pt"))
+    train(tmp_path / "tuned", TINY, config, progress=False)
+    tuned, info = load_checkpoint(tmp_path / "tuned" / "best.pt")
+    assert torch.equal(next(tuned.parameters()), next(start.parameters()))  # lr 0: the step moved nothing
+    assert info["train_config"]["init"] == str(tmp_path / "start.pt")
+    other = HeatmapNetConfig(input_size=(32, 32), decoder_widths=(8, 8, 8))
+    with pytest.raises(ValueError, match="is not the one to train"):
+        train(tmp_path / "other", other, config, progress=False)

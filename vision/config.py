@@ -68,6 +68,7 @@ class HeatmapTrainConfig:
     val_every: int = 500
     depth_weight: float = 1.0  # photo: L1 on relative depth (m) over the body
     mask_weight: float = 0.1  # photo: BCE of the person mask
+    init: str | None = None  # a checkpoint whose weights the run starts from (a fine-tune)
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)

@@ -73,6 +73,8 @@ def train(out: str | Path, net_config: HeatmapNetConfig, config: HeatmapTrainCon
     data = frame_set(config.kind, config.data, net_config)
     val = frame_set(config.kind, config.val_data, net_config) if config.val_data else None
     model = HeatmapNet(net_config)
+    if config.init:
+        model = _initial_network(config.init, net_config)
     optimiser = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
 
     def lr_factor(step: int) -> float:
@@ -130,6 +132,14 @@ def train(out: str | Path, net_config: HeatmapNetConfig, config: HeatmapTrainCon
     if val is None and step == config.steps:
         save_checkpoint(out / "best.pt", model, step=step, **provenance)
     return out / "best.pt"
+
+
+def _initial_network(path: str, net_config: HeatmapNetConfig) -> HeatmapNet:
+    """The network of the checkpoint at `path`, in training mode, which must be of `net_config`."""
+    model, _ = load_checkpoint(path)
+    if model.config != net_config:
+        raise ValueError(f"{path}: its network ({model.config}) is not the one to train ({net_config})")
+    return model.train()
 
 
 def _frames_meta(root: str | None) -> dict | None:
