@@ -203,6 +203,20 @@ if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "hand-student-images" == $ONLY ) ]]; th
   rewind predict-upper --body "$SHIP/body-student-images.pt" --data "$DETECTED" --splits train,val
 fi
 THREADS=1 run hand-student-images 1500 0.5 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 2.5e-4 --init "$SHIP/hand-student.pt" --data "$DETECTED" --upper-from predicted
+# The body student `rewind track` runs on images: body-student-images fine-tuned on the
+# detections of the ego network fine-tuned on the real-motion renders
+# (vision/checkpoints/ego-real-motion.pt, scripts/train_frontends.sh): every 2nd clip of
+# the first 16 of the 30 training shards (256 clips: the whole split took 4.4 minutes a
+# pair of shards that day, more than there was time for) and every validation clip;
+# 3,000 steps at lr 2.5e-4 on a half cosine, planned in 0.6 h from 0.45 s per step. (Its
+# detections were made with that network's run folder, runs/ego-heatmap-real-motion/best.pt:
+# the same file.)
+DETECTED_REAL=${DETECTED_REAL:-data/real-motion-detected-3}
+if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "detect-split-ego-real-motion" == $ONLY ) ]]; then
+  rewind vision detect-split --model vision/checkpoints/ego-real-motion.pt --data "$DATA" --split train --every 2 --shards 16 --workers 2 --out "$DETECTED_REAL"
+  rewind vision detect-split --model vision/checkpoints/ego-real-motion.pt --data "$DATA" --split val --workers 2 --out "$DETECTED_REAL"
+fi
+run body-student-images-ego-real-motion 3000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2.5e-4 --lr-decay cosine --init "$SHIP/body-student-images.pt" --data "$DETECTED_REAL"
 # The one-step model's pair fine-tuned the same way, from the shipped body teacher and
 # hand-separate at half their learning rate, on both cores. Their detections are those of
 # the first SHARDS_PART of the 30 training shards (every 2nd clip, as above) and every

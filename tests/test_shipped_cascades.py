@@ -13,7 +13,7 @@ SAMPLE = Path(__file__).resolve().parents[1] / "samples" / "clip"
 
 def test_the_student_tracking_images_is_the_pair_fine_tuned_on_the_front_ends_detections():
     assert shipped_checkpoints("student", "exemplar", "images") == (
-        SHIPPED / "body-student-images.pt", SHIPPED / "hand-student-images.pt")
+        SHIPPED / "body-student-images-ego-real-motion.pt", SHIPPED / "hand-student-images.pt")
 
 
 def test_the_onestep_cascade_tracking_images_is_its_pair_fine_tuned_on_the_front_ends_detections():

@@ -48,7 +48,9 @@ def test_a_prior_with_no_profile_to_condition_on_is_refused(tmp_path, capsys):
 @pytest.mark.parametrize("name, hint", [
     ("body-student-onestep-distilled", "body-student-onestep-distilled is what --model student runs"),
     ("body-student", "give the shipped checkpoint by its path"),
-    ("body-student-images", "body-student-images is what --model student --input images runs"),
+    ("body-student-images-ego-real-motion",
+     "body-student-images-ego-real-motion is what --model student --input images runs"),
+    ("body-student-images", "give the shipped checkpoint by its path"),
     ("body-teacher", "body-teacher is what --model teacher runs"),
     ("body-teacher-images", "body-teacher-images is what --model onestep --input images runs"),
     ("body-teacher-height", "body-teacher-height is what --model teacher --prior height runs"),

@@ -18,7 +18,7 @@ from body.cameras import StereoRig
 from vision.checkpoint import load_checkpoint
 from vision.inference import Detector
 
-SHIPPED = Path(__file__).resolve().parents[1] / "vision" / "checkpoints" / "ego.pt"
+SHIPPED = Path(__file__).resolve().parents[1] / "vision" / "checkpoints" / "ego-real-motion.pt"
 MIN_CONFIDENCE = 0.1
 
 

@@ -48,7 +48,7 @@ MODELS = ("student", "onestep", "teacher", "perframe", *BASELINES)
 ONE_STEP_MODELS = ("body-teacher", "hand-separate")  # what `onestep` samples in one step
 STUDENT_MODELS = ("body-student-onestep-distilled", "hand-student-separate-teacher-size")  # `student`'s
 # the pairs fine-tuned on the image front-end's detections, which track from images
-IMAGES_MODELS = {"student": ("body-student-images", "hand-student-images"),
+IMAGES_MODELS = {"student": ("body-student-images-ego-real-motion", "hand-student-images"),
                  "onestep": ("body-teacher-images", "hand-separate-images")}
 MODEL_STEPS = {"onestep": 1}  # sampling steps of a shipped model in place of its files' own
 INPUTS = ("images", "keypoints")
