@@ -72,9 +72,7 @@ def train(out: str | Path, net_config: HeatmapNetConfig, config: HeatmapTrainCon
     torch.manual_seed(config.seed)
     data = frame_set(config.kind, config.data, net_config)
     val = frame_set(config.kind, config.val_data, net_config) if config.val_data else None
-    model = HeatmapNet(net_config)
-    if config.init:
-        model = _initial_network(config.init, net_config)
+    model = _initial_network(config.init, net_config) if config.init else HeatmapNet(net_config)
     optimiser = torch.optim.AdamW(model.parameters(), lr=config.lr, weight_decay=config.weight_decay)
 
     def lr_factor(step: int) -> float:
