@@ -206,4 +206,7 @@ class ClipLoader:
 def _warm() -> None:
     import importlib
 
+    from body.processes import exit_with_parent
+
+    exit_with_parent()  # a server killed by a signal leaves no decoders running
     importlib.import_module("body.clip")  # torch and the camera models: seconds, paid before the first request

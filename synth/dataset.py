@@ -25,7 +25,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import shutil
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -41,6 +40,7 @@ from synth.motion_library import MotionFile, MotionFolder, motion_files, share_o
 from synth.performance import BLEND_FRAMES
 from synth.observations import DetectorNoise
 from synth.rig import PoseNoise, default_rig
+from synth.shards import finished_shards, write_shard
 
 if TYPE_CHECKING:
     from synth.motion import Motion
@@ -344,7 +344,7 @@ def split_summaries(root: str | Path) -> dict | None:
 
 def split_shards(root: Path, split: str) -> list[Path]:
     """The finished shards of a split on disk, in the clips' order."""
-    return sorted(p for p in (Path(root) / split).glob("shard-[0-9]*") if not p.name.endswith(".partial"))
+    return finished_shards(Path(root) / split)
 
 
 def split_sources(root: Path, split: str) -> np.ndarray:
@@ -368,12 +368,7 @@ def source_shares(sources: np.ndarray, train: np.ndarray | None) -> dict[str, fl
 
 
 def _write_shard(final: Path, clips: list[dict[str, Any]]) -> None:
-    tmp = final.with_name(final.name + ".partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
-    for key in FIELDS:
-        np.save(tmp / f"{key}.npy", np.stack([np.asarray(c[key]) for c in clips]))
-    tmp.rename(final)
+    write_shard(final, ((key, np.stack([np.asarray(c[key]) for c in clips])) for key in FIELDS))
 
 
 # -- torch datasets ---------------------------------------------------------------------

@@ -22,7 +22,6 @@ memory-mappable, a shard appears atomically so an interrupted build resumes):
 from __future__ import annotations
 
 import json
-import shutil
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -33,6 +32,7 @@ import torch
 from body.provenance import code_version
 from synth.dataset import BenchmarkConfig, ClipMaker
 from synth.motion import Motion
+from synth.shards import finished_shards, write_shard
 
 EGO_FIELDS = ("images", "uv", "in_view", "occluded")
 PHOTO_FIELDS = ("images", "uv", "in_view", "occluded", "depth", "mask")
@@ -130,7 +130,7 @@ def load_frames(root: str | Path) -> tuple[dict, list[dict[str, np.ndarray]]]:
     meta = json.loads(meta_file.read_text())
     fields = EGO_FIELDS if meta["kind"] == "ego" else PHOTO_FIELDS
     shards = [{key: np.load(shard / f"{key}.npy", mmap_mode="r") for key in fields}
-              for shard in sorted(root.glob("shard-[0-9]*")) if not shard.name.endswith(".partial")]
+              for shard in finished_shards(root)]
     return meta, shards
 
 
@@ -148,12 +148,7 @@ def _build(out: Path, kind: str, frame_set: dict, config: BenchmarkConfig, jobs:
             for job in shard:
                 parts.append(render(job))
                 bar.update(1)
-            tmp = final.with_name(final.name + ".partial")
-            shutil.rmtree(tmp, ignore_errors=True)
-            tmp.mkdir()
-            for key in fields:
-                np.save(tmp / f"{key}.npy", np.concatenate([p[key] for p in parts]))
-            tmp.rename(final)
+            write_shard(final, ((key, np.concatenate([p[key] for p in parts])) for key in fields))
         else:
             bar.update(len(shard))
     bar.close()
@@ -162,8 +157,7 @@ def _build(out: Path, kind: str, frame_set: dict, config: BenchmarkConfig, jobs:
         from synth.rig import default_rig
 
         save_rig(default_rig(), out / "rig.json")
-    count = sum(len(np.load(s / "uv.npy", mmap_mode="r")) for s in sorted(out.glob("shard-[0-9]*"))
-                if not s.name.endswith(".partial"))
+    count = sum(len(np.load(s / "uv.npy", mmap_mode="r")) for s in finished_shards(out))
     (out / "frames.json").write_text(json.dumps({"kind": kind, "frame_set": frame_set, "frames": count,
                                                  "benchmark": config.to_dict(), "code_version": code_version()},
                                                 indent=1))

@@ -18,6 +18,7 @@ import numpy as np
 
 from body.provenance import code_version, file_digest
 from synth.dataset import FIELDS, BenchmarkConfig, ClipMaker, ExemplarPool, split_shards
+from synth.shards import write_shard
 
 
 class ClipMismatch(RuntimeError):
@@ -44,20 +45,16 @@ def render_and_detect(maker: ClipMaker, frontend, split: str, shard: Path, n: in
 def _write_detected_shard(maker: ClipMaker, frontend, split: str, shard: Path, chosen: list[int], final: Path,
                           tick=None) -> int:
     """Write `final`: clips `chosen` of `shard` with the front-end's detections, every other
-    field as stored. Whole or not at all (a `.partial` folder renamed at the end), so a
-    rerun resumes. `tick(1)` is called after each clip. Returns the number of clips written."""
+    field as stored. Whole or not at all (`synth.shards.write_shard`), so a rerun
+    resumes. `tick(1)` is called after each clip. Returns the number of clips written."""
     detections = []
     for n in chosen:
         detections.append(render_and_detect(maker, frontend, split, shard, n)["detections"])
         if tick is not None:
             tick(1)
     found = np.stack(detections).astype(np.float32)
-    tmp = final.with_name(final.name + ".partial")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir()
-    for key in FIELDS:
-        np.save(tmp / f"{key}.npy", found if key == "detections" else np.load(shard / f"{key}.npy")[chosen])
-    tmp.rename(final)
+    write_shard(final, ((key, found if key == "detections" else np.load(shard / f"{key}.npy")[chosen])
+                        for key in FIELDS))
     return len(chosen)
 
 
@@ -67,8 +64,10 @@ _worker: dict = {}  # a worker process's clip maker and front-end, built once pe
 def _start_worker(config: dict, frontend_path: str) -> None:
     import torch
 
+    from body.processes import exit_with_parent
     from tracker.frontend import EgoFrontEnd
 
+    exit_with_parent()
     torch.set_num_threads(1)  # one core per worker
     _worker.update(maker=ClipMaker(BenchmarkConfig.from_dict(config)), frontend=EgoFrontEnd.load(Path(frontend_path)))
 

@@ -12,7 +12,7 @@ import torch
 
 from body.cameras import load_rig
 from body.identity import IdentityPrior
-from synth.dataset import FIELDS, ExemplarPool
+from synth.dataset import FIELDS, ExemplarPool, split_shards
 from tracker.baselines import mean_pose, triangulate
 from tracker.inference import Tracker
 from tracker.metrics import checked_metrics
@@ -55,7 +55,7 @@ def training_mean_pose(root: str | Path) -> np.ndarray:
     from tracker.baselines import mean_local_pose
 
     rig = load_rig(Path(root) / "rig.json")
-    shards = sorted(p for p in (Path(root) / "train").glob("shard-[0-9]*") if not p.name.endswith(".partial"))
+    shards = split_shards(root, "train")
     if not shards:
         raise FileNotFoundError(f"{root}: no train split to take the mean pose from")
     means, clips = [], []
@@ -98,10 +98,7 @@ def tracked_clip_exemplars(keypoints: np.ndarray, count: int = 10) -> np.ndarray
 
 def split_clips(root: str | Path, split: str):
     """Yield (detections, camera poses, keypoints, identity seed, clip seed) of every clip of a split."""
-    folder = Path(root) / split
-    for shard in sorted(folder.glob("shard-[0-9]*")):
-        if shard.name.endswith(".partial"):
-            continue
+    for shard in split_shards(root, split):
         arrays = {key: np.load(shard / f"{key}.npy") for key in FIELDS}
         for n in range(len(arrays["keypoints"])):
             yield (arrays["detections"][n], arrays["camera_poses"][n], arrays["keypoints"][n],
