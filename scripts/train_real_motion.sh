@@ -217,6 +217,14 @@ if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "detect-split-ego-real-motion" == $ONLY
   rewind vision detect-split --model vision/checkpoints/ego-real-motion.pt --data "$DATA" --split val --workers 2 --out "$DETECTED_REAL"
 fi
 run body-student-images-ego-real-motion 3000 0.6 distill --teacher "$SHIP/body-teacher.pt" --size paper-student --lr 2.5e-4 --lr-decay cosine --init "$SHIP/body-student-images.pt" --data "$DETECTED_REAL"
+# The hand student fine-tuned on the same detections, given the upper bodies that
+# body-student-images-ego-real-motion makes from them: from hand-student-images, 1,500 steps
+# at lr 2.5e-4 on a half cosine, on both cores, planned in 0.4 h from 1.2 s per step on one
+# thread (above).
+if [[ -z "$SHIP_ONLY" && ( -z "$ONLY" || "hand-student-images-ego-real-motion" == $ONLY ) ]]; then
+  rewind predict-upper --body "$SHIP/body-student-images-ego-real-motion.pt" --data "$DETECTED_REAL" --splits train,val
+fi
+run hand-student-images-ego-real-motion 1500 0.4 distill --teacher "$SHIP/hand-teacher.pt" --size paper-student --lr 2.5e-4 --lr-decay cosine --init "$SHIP/hand-student-images.pt" --data "$DETECTED_REAL" --upper-from predicted
 # The one-step model's pair fine-tuned the same way, from the shipped body teacher and
 # hand-separate at half their learning rate, on both cores. Their detections are those of
 # the first SHARDS_PART of the 30 training shards (every 2nd clip, as above) and every
