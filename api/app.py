@@ -292,8 +292,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         viz: Annotated[bool, Form(description="also return the visualisation video")] = False,
         input: Annotated[Input | None, Form(description="track from the images (the image front-end) or from "
                                                         "keypoints2d; default: images when given")] = None,
-        hold_bone_lengths: Annotated[bool, Form(description="set every body bone to the identity's own length "
-                                                            "(exemplar or bones prior)")] = False,
+        hold_bone_lengths: Annotated[bool, Form(description="hold the output to the identity's own bone lengths, "
+                                                            "as the body model's calibration says (exemplar or bones "
+                                                            "prior)")] = False,
         who: ApiKey | None = Depends(owner),
     ):
         if prior not in (None, "none") and identity_id is None:

@@ -7,8 +7,8 @@ Protocol (JSON text messages):
                "input": "keypoints" (default) | "images": the 2D keypoints sent are the
                toolkit's image front-end's (then the student and onestep models are
                the pairs fine-tuned on its detections, as `POST /track` tracking images
-               runs), "hold_bone_lengths": false (default) | true: every body bone at
-               the identity's own length (as `POST /track` with it),
+               runs), "hold_bone_lengths": false (default) | true: the output held
+               to the identity's own bone lengths (as `POST /track` with it),
                "api_key": when the server has keys and no X-API-Key header was sent}
     server -> {"ready": true, "model": ..., "prior": ..., "input": ..., "hold_bone_lengths": ...}
     client -> {"keypoints2d": [2 x 56 x [u, v, confidence]], "camera_poses": [2 x 4x4]}

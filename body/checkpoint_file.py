@@ -15,13 +15,24 @@ import torch
 XZ_MAGIC = b"\xfd7zXZ\x00"
 
 
-def save_payload(path: str | Path, payload: dict[str, Any]) -> None:
-    """Write `payload` to `path` atomically (written aside, then renamed)."""
+def save_payload(path: str | Path, payload: dict[str, Any], xz: bool = False) -> None:
+    """Write `payload` to `path` atomically (written aside, then renamed); `xz`: compressed,
+    as a shipped file over 8 MB is."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
-    torch.save(payload, tmp)
+    if xz:
+        buffer = io.BytesIO()
+        torch.save(payload, buffer)
+        tmp.write_bytes(lzma.compress(buffer.getvalue(), preset=9 | lzma.PRESET_EXTREME))
+    else:
+        torch.save(payload, tmp)
     os.replace(tmp, path)
+
+
+def is_compressed(path: str | Path) -> bool:
+    with open(path, "rb") as f:
+        return f.read(len(XZ_MAGIC)) == XZ_MAGIC
 
 
 def load_payload(path: str | Path, fmt: str, what: str) -> dict[str, Any]:

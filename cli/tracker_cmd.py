@@ -1,4 +1,5 @@
-"""`rewind train`, `rewind distill`, `rewind predict-upper`, `rewind mean-pose` and `rewind track`."""
+"""`rewind train`, `rewind distill`, `rewind predict-upper`, `rewind calibrate-hold`, `rewind mean-pose` and
+`rewind track`."""
 
 from __future__ import annotations
 
@@ -126,6 +127,28 @@ def add_parser(sub) -> None:
     predict.add_argument("--json", action="store_true", help="print a JSON summary")
     predict.set_defaults(run=run_predict_upper)
 
+    calibrate = sub.add_parser(
+        "calibrate-hold",
+        help="measure how a body model's output is best held to a person's bone lengths",
+        description=(
+            "Track every clip of a held-out split with the body model and each clip's identity prior (its "
+            "exemplars, or its bone lengths), measure the model's error at each body joint after Procrustes "
+            "alignment, and choose how loosely the bones keep the person's lengths: the softness whose held "
+            "output has the lowest PA-MPJPE body there. Both are stored in the checkpoint (its weights "
+            "unchanged), and `rewind track --hold-bone-lengths` then moves each joint as far as the model is "
+            "unsure of it. Calibrate on a validation split, never on a split you report."
+        ),
+        epilog=("Example: rewind calibrate-hold --model tracker/checkpoints/real-motion/body-student-prior-exemplar.pt "
+                "--data data/real-motion --split val"),
+    )
+    calibrate.add_argument("--model", required=True, metavar="MODEL.pt",
+                           help="a body model with an exemplar or bone-length prior (rewritten with its hold)")
+    calibrate.add_argument("--data", required=True, metavar="DIR", help="a dataset from `rewind synth dataset`")
+    calibrate.add_argument("--split", default="val", help="the held-out split measured on (default val)")
+    calibrate.add_argument("--seeds", type=int, default=2, help="sampling seeds per clip (default 2)")
+    calibrate.add_argument("--json", action="store_true", help="print the report as JSON")
+    calibrate.set_defaults(run=run_calibrate_hold)
+
     mean = sub.add_parser(
         "mean-pose",
         help="write the baseline that ignores the cameras: a training split's mean pose",
@@ -190,9 +213,11 @@ def add_parser(sub) -> None:
                        help="track from the clip's stereo images (the image front-end finds the 2D keypoints) or "
                             "from its keypoints2d.json (default: images when the clip has them)")
     track.add_argument("--hold-bone-lengths", action="store_true",
-                       help="with a profile and the exemplar or bones prior: set every body bone of the output to "
-                            "the person's length (the mean over the profile's exemplar poses, or its bone "
-                            "lengths), along the bone's tracked direction; the fingers follow their wrists")
+                       help="with a profile and the exemplar or bones prior: move the output to the most likely "
+                            "pose with the person's bone lengths (the mean over the profile's exemplar poses, or its "
+                            "bone lengths), each joint as far as the body model is unsure of it, as its "
+                            "`rewind calibrate-hold` measured (uncalibrated: every bone to its length); the fingers "
+                            "follow their wrists")
     track.add_argument("--seed", type=int, default=0, help="diffusion noise seed")
     track.add_argument("--viz", metavar="OUT.mp4", help="also write a video: both views with the projected skeleton "
                                                         "beside a 3D view of it")
@@ -275,6 +300,41 @@ def run_predict_upper(args: argparse.Namespace) -> int:
             print(f"{split}: upper bodies of {body} stored; their MPJPE {records[split]['upper_body_mpjpe_mm']} mm")
     if args.json:
         print_json({"data": args.data, "splits": records})
+    return 0
+
+
+def run_calibrate_hold(args: argparse.Namespace) -> int:
+    from body.checkpoint_file import is_compressed, load_payload, save_payload
+    from body.provenance import code_version
+    from tracker.checkpoint import FORMAT, command_line, load_checkpoint
+    from tracker.hold_calibration import calibrate
+
+    path = Path(args.model)
+    if not path.is_file():
+        raise CommandError(f"--model {args.model}: no such checkpoint")
+    if args.seeds < 1:
+        raise CommandError(f"--seeds must be at least 1, not {args.seeds}")
+    if not (Path(args.data) / args.split / "identities.json").is_file():
+        raise CommandError(f"--data {args.data}: no {args.split} split (build it with `rewind synth dataset`)")
+    try:
+        body, info = load_checkpoint(path)
+        if body.config.part != "body":
+            raise ValueError(f"a bone hold calibrates a body model, not a {body.config.part} model")
+        hold, report = calibrate(body, info.get("sample_steps", 10), args.data, args.split, args.seeds)
+    except ValueError as e:
+        raise CommandError(f"--model {args.model}: {e}") from None
+    payload = load_payload(path, FORMAT, "REWIND")
+    payload["bone_hold"] = {**hold.to_dict(), "calibration": {
+        **report, "data": args.data, "command": command_line(), "code_version": code_version()}}
+    save_payload(path, payload, xz=is_compressed(path))
+    if args.json:
+        print_json({"model": args.model, **payload["bone_hold"]})
+        return 0
+    print(f"{args.model}: calibrated on {report['clips']} {args.split} clips x {args.seeds} seeds")
+    print("  joint error (mm): " + ", ".join(f"{k} {v:.0f}" for k, v in report["joint_error_mm"].items()))
+    for label, value in report["pa_mpjpe_body_mm"].items():
+        print(f"  PA-MPJPE body {label}: {value:.2f} mm")
+    print(f"  chosen softness: {hold.softness_m * 1000:g} mm (stored in the checkpoint)")
     return 0
 
 

@@ -306,6 +306,13 @@ def test_the_student_priors_table_sets_each_prior_beside_the_control_that_kept_t
     assert attending["mpjpe_body"] != rows["REWIND student fine-tuned as the control with exemplar attention, no prior"][
         "mpjpe_body"]
     assert attending["mpjpe_body"] != rows["+ Exemplar-dagger (ground truth)"]["mpjpe_body"]  # its own weights
+    held = workspace / "student-priors-held"
+    assert rewind_main([*argv[:-1], str(held), "--only", "held"]) == 0
+    report = json.loads(held.with_suffix(".json").read_text())
+    assert "--only 'held'" in report["command"]
+    held_rows = {r["method"].removesuffix(" (body only: no hand model)"): r for r in report["rows"][1:]}
+    assert list(held_rows) == [m for m in rows if "held" in m]  # those rows alone, as the whole table has them
+    assert all(r.get("mpjpe_body") == rows[m].get("mpjpe_body") for m, r in held_rows.items())
 
 
 def test_exemplar_attention_without_the_exemplar_prior_is_refused_with_a_clear_error(workspace, capsys):

@@ -1,15 +1,19 @@
-"""The tracked body held to the person's own bone lengths.
+"""The tracked body held to the person's bone lengths.
 
 A model conditioned on a person still predicts each frame's bones a little too long or too
-short (the Bone Err. column). A profile knows those lengths, so the tracker may set each
-body bone of its prediction to the person's length, keeping the bone's predicted direction:
-outwards from the hips (whose width is set about their midpoint) and from the neck, each
-child following its parent; every finger follows its wrist. The lengths come from what the
-body model's prior reads: the mean over its exemplar poses (so an enrolled profile's
-exemplars, not any other source, give them), or the bone-length prior itself.
+short (the Bone Err. column). A profile knows those lengths, so the tracker may move its
+prediction to the most likely pose with the person's bones: each joint kept near where the
+model put it, as firmly as the model is sure of that joint, and each body bone drawn to the
+person's length. `BoneHold` says how sure: the model's error at each joint, measured on
+held-out clips (`tracker.hold_calibration`, stored in its checkpoint), and how loosely the
+lengths hold. Every finger follows its wrist. The lengths come from what the body model's
+prior reads: the mean over its exemplar poses (so an enrolled profile's exemplars, not any
+other source, give them), or the bone-length prior itself.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -18,9 +22,7 @@ from body import skeleton
 from body.identity import IdentityPrior
 from body.models.base import segment_lengths
 
-# parent first: each bone's parent joint is placed before the bone is (the hips' width first)
 BONES = skeleton.BODY_BONES  # (12,) (parent, child) index pairs
-HIPS = (skeleton.INDEX["left_hip"], skeleton.INDEX["right_hip"])
 PRIORS_WITH_LENGTHS = ("exemplar", "bones")
 _FINGERS = ((skeleton.INDEX["left_wrist"], list(skeleton.LEFT_FINGERS)),
             (skeleton.INDEX["right_wrist"], list(skeleton.RIGHT_FINGERS)))
@@ -35,20 +37,80 @@ def person_bone_lengths(kind: str, prior: IdentityPrior) -> np.ndarray:
     raise ValueError(f"a {kind!r} prior gives no bone lengths; only {PRIORS_WITH_LENGTHS} do")
 
 
-def hold_bone_lengths(keypoints: torch.Tensor, lengths: torch.Tensor) -> torch.Tensor:
-    """(..., 56, 3) keypoints, (12,) lengths of BONES -> (..., 56, 3), each body bone of that
-    length along its predicted direction; the fingers move with their wrists."""
+@dataclass(frozen=True)
+class BoneHold:
+    """How the output is held: the model's error at each body joint (m, (16,); the RMS of its
+    Procrustes-aligned error on held-out clips) and how loosely the bones keep the person's
+    lengths (m). The default, for a model not calibrated: the same error everywhere and
+    lengths held to a tenth of a millimetre."""
+
+    joint_error_m: tuple[float, ...] = (0.03,) * skeleton.NUM_BODY
+    softness_m: float = 0.0001
+
+    def __post_init__(self) -> None:
+        if len(self.joint_error_m) != skeleton.NUM_BODY or min(self.joint_error_m) <= 0 or self.softness_m <= 0:
+            raise ValueError(f"a bone hold needs {skeleton.NUM_BODY} positive joint errors and a positive softness")
+
+    def to_dict(self) -> dict:
+        return {"joint_error_m": list(self.joint_error_m), "softness_m": self.softness_m}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "BoneHold":
+        return cls(tuple(float(e) for e in d["joint_error_m"]), float(d["softness_m"]))
+
+
+_PARENT, _CHILD = (torch.tensor(side) for side in zip(*BONES))
+_J = skeleton.NUM_BODY
+# (12, 16): +1 at each bone's parent joint, -1 at its child (the bone vector is D x)
+_INCIDENCE = torch.zeros(len(BONES), _J, dtype=torch.float64)
+_INCIDENCE[torch.arange(len(BONES)), _PARENT] = 1.0
+_INCIDENCE[torch.arange(len(BONES)), _CHILD] = -1.0
+MAX_STEPS, TOLERANCE_M = 50, 1e-5  # steps: 2-4 from a tracked pose; more from far off
+
+
+def hold_bone_lengths(keypoints: torch.Tensor, lengths: torch.Tensor, hold: BoneHold = BoneHold()) -> torch.Tensor:
+    """(..., 56, 3) keypoints, (12,) lengths of BONES -> (..., 56, 3): the body joints x that
+    minimise sum_j |x_j - p_j|^2 / e_j^2 + sum_bones (|x_a - x_b| - L)^2 / s^2 (p the
+    prediction, e `hold.joint_error_m`, s `hold.softness_m`), by Levenberg-Marquardt steps
+    (a (48, 48) solve per frame; each frame's step shrinks until its energy falls, so a
+    prediction far from the lengths converges too); the fingers move with their wrists."""
+    p = keypoints[..., :_J, :].double()
+    shape = p.shape[:-2]
+    lengths = torch.as_tensor(lengths, dtype=torch.float64, device=p.device)
+    error = torch.tensor(hold.joint_error_m, dtype=torch.float64, device=p.device)
+    scale = error.mean()
+    fidelity = (scale / error).square()  # (16,) O(1) weights, for the solve's conditioning
+    stiffness = float((scale / hold.softness_m) ** 2)
+
+    def energy(x):  # (..., 16, 3) -> (...,)
+        stretch = (x[..., _PARENT, :] - x[..., _CHILD, :]).norm(dim=-1) - lengths
+        return (fidelity[:, None] * (x - p).square()).sum((-1, -2)) + stiffness * stretch.square().sum(-1)
+
+    x = p
+    current = energy(x)
+    damping = torch.full(shape + (1, 1), 1e-3, dtype=torch.float64, device=p.device)
+    eye = torch.eye(3 * _J, dtype=torch.float64, device=p.device)
+    diagonal = torch.diag(fidelity.repeat_interleave(3))
+    for _ in range(MAX_STEPS):
+        bone = torch.einsum("pa,...ai->...pi", _INCIDENCE, x)  # (..., 12, 3)
+        norm = bone.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+        u = bone / norm
+        block = stiffness * u[..., :, None] * u[..., None, :]  # (..., 12, 3, 3)
+        hessian = torch.einsum("pa,pb,...pij->...aibj", _INCIDENCE, _INCIDENCE, block).reshape(*shape, 3 * _J, 3 * _J)
+        pull = stiffness * (norm - lengths[:, None]) * u  # (..., 12, 3)
+        gradient = fidelity[:, None] * (x - p) + torch.einsum("pa,...pi->...ai", _INCIDENCE, pull)
+        step = torch.linalg.solve(hessian + diagonal + damping * eye, gradient.reshape(*shape, 3 * _J, 1))
+        step = step.reshape(*shape, _J, 3)
+        trial = x - step
+        after = energy(trial)
+        better = after <= current
+        x = torch.where(better[..., None, None], trial, x)
+        current = torch.where(better, after, current)
+        damping = torch.where(better[..., None, None], damping / 4, damping * 8).clamp(1e-9, 1e9)
+        if step.abs().max() < TOLERANCE_M:  # taken or not, the steps left are below the tolerance
+            break
     out = keypoints.clone()
-    lengths = torch.as_tensor(lengths, dtype=keypoints.dtype, device=keypoints.device)
-    for (parent, child), length in zip(BONES, lengths):
-        direction = keypoints[..., child, :] - keypoints[..., parent, :]
-        direction = direction / direction.norm(dim=-1, keepdim=True).clamp_min(1e-9)
-        if (parent, child) == HIPS:  # the pelvis keeps its centre
-            centre = (keypoints[..., parent, :] + keypoints[..., child, :]) / 2
-            out[..., parent, :] = centre - direction * length / 2
-            out[..., child, :] = centre + direction * length / 2
-        else:
-            out[..., child, :] = out[..., parent, :] + direction * length
+    out[..., :_J, :] = x.to(keypoints.dtype)
     for wrist, fingers in _FINGERS:
         out[..., fingers, :] = keypoints[..., fingers, :] + (out[..., wrist, :] - keypoints[..., wrist, :])[..., None, :]
     return out

@@ -6,6 +6,7 @@ from pathlib import Path
 from typing import Any
 
 from body.checkpoint_file import command_line, load_payload, save_payload
+from tracker.bone_lengths import BoneHold
 from tracker.config import DenoiserConfig
 from tracker.networks import Denoiser
 
@@ -24,8 +25,11 @@ def save_checkpoint(path: str | Path, model: Denoiser, half: bool = False, **ext
 
 
 def load_checkpoint(path: str | Path) -> tuple[Denoiser, dict[str, Any]]:
-    """The model, rebuilt from the file alone, and the file's other entries."""
+    """The model, rebuilt from the file alone (with its bone hold, where calibrated), and
+    the file's other entries."""
     payload = load_payload(path, FORMAT, "REWIND")
     model = Denoiser(DenoiserConfig.from_dict(payload["model_config"]))
     model.load_state_dict(payload["state_dict"])
+    if "bone_hold" in payload:  # written by `rewind calibrate-hold`
+        model.bone_hold = BoneHold.from_dict(payload["bone_hold"])
     return model.eval(), payload

@@ -105,41 +105,48 @@ def split_clips(root: str | Path, split: str):
                    int(arrays["identity_seed"][n]), int(arrays["clip_seed"][n]))
 
 
+def tracked_clips(method: Method, root: str | Path, split: str, seed: int = 0, max_clips: int | None = None,
+                  piece_frames: int | None = None, detections: list[np.ndarray] | None = None):
+    """Yield (prediction (T, 56, 3) float64, truth (T, 56, 3), the clip's identity prior) of
+    every clip of `split` tracked by `method` with sampling seed `seed` (see `evaluate`)."""
+    rig = load_rig(Path(root) / "rig.json")
+    priors = {int(s): IdentityPrior.from_dict(p) for s, p in json.loads((Path(root) / split / "identities.json").read_text()).items()}
+    pool = ExemplarPool.load(Path(root) / split, list(priors))
+    tracker = None if method.body is None else Tracker(method.body, method.hand, rig, method.body_steps,
+                                                       method.hand_steps, seed, hold_bone_lengths=method.hold_bone_lengths)
+    for k, (simulated, poses, keypoints, identity, clip_seed) in enumerate(split_clips(root, split)):
+        if max_clips is not None and k >= max_clips:
+            break
+        prior = clip_prior(priors[identity], pool, identity, clip_seed, method.exemplar_noise_m,
+                           Path(root) / split / "enrolled" if method.exemplars == "enrolled" else None,
+                           method.exemplar_count, keypoints if method.exemplars == "tracked-clip" else None)
+        observed = simulated if detections is None else detections[k]
+        pieces = range(0, len(observed), piece_frames or len(observed))
+        if tracker is None:
+            pred = torch.as_tensor(triangulate(observed, poses, rig) if method.mean_pose is None
+                                   else mean_pose(poses, rig, method.mean_pose))
+        else:
+            parts = []
+            for piece, start in enumerate(pieces):
+                tracker.reset(prior if method.use_prior else None, sequence=k * 1000 + piece)
+                window = slice(start, start + (piece_frames or len(observed)))
+                parts.append(tracker.run_offline(torch.as_tensor(observed[window]),
+                                                 torch.as_tensor(poses[window])).double())
+            pred = torch.cat(parts)
+        yield pred, torch.as_tensor(keypoints, dtype=torch.float64), prior
+
+
 def evaluate(method: Method, root: str | Path, split: str, seeds: int = 5, max_clips: int | None = None,
              piece_frames: int | None = None, detections: list[np.ndarray] | None = None) -> dict[str, float]:
     """Mean metrics (mm) of `method` over the clips of `split` and `seeds` sampling seeds;
     with `piece_frames`, each clip is tracked as independent pieces of that length (the
     reference for length generalisation). `detections`: per clip (T, 2, 56, 3), in place
     of the split's simulated ones (e.g. the image front-end's on the rendered clips)."""
-    rig = load_rig(Path(root) / "rig.json")
-    priors = {int(s): IdentityPrior.from_dict(p) for s, p in json.loads((Path(root) / split / "identities.json").read_text()).items()}
-    pool = ExemplarPool.load(Path(root) / split, list(priors))
     runs = []
     for seed in range(1 if method.deterministic or method.body is None else seeds):
         totals, frames = {}, {}
-        tracker = None if method.body is None else Tracker(method.body, method.hand, rig, method.body_steps,
-                                                           method.hand_steps, seed,
-                                                           hold_bone_lengths=method.hold_bone_lengths)
-        for k, (simulated, poses, keypoints, identity, clip_seed) in enumerate(split_clips(root, split)):
-            if max_clips is not None and k >= max_clips:
-                break
-            prior = clip_prior(priors[identity], pool, identity, clip_seed, method.exemplar_noise_m,
-                               Path(root) / split / "enrolled" if method.exemplars == "enrolled" else None,
-                               method.exemplar_count, keypoints if method.exemplars == "tracked-clip" else None)
-            observed = simulated if detections is None else detections[k]
-            pieces = range(0, len(observed), piece_frames or len(observed))
-            if tracker is None:
-                pred = torch.as_tensor(triangulate(observed, poses, rig) if method.mean_pose is None
-                                       else mean_pose(poses, rig, method.mean_pose))
-            else:
-                parts = []
-                for piece, start in enumerate(pieces):
-                    tracker.reset(prior if method.use_prior else None, sequence=k * 1000 + piece)
-                    window = slice(start, start + (piece_frames or len(observed)))
-                    parts.append(tracker.run_offline(torch.as_tensor(observed[window]),
-                                                     torch.as_tensor(poses[window])).double())
-                pred = torch.cat(parts)
-            metrics, _ = checked_metrics(pred, torch.as_tensor(keypoints, dtype=torch.float64))
+        for pred, keypoints, _ in tracked_clips(method, root, split, seed, max_clips, piece_frames, detections):
+            metrics, _ = checked_metrics(pred, keypoints)
             for key, value in metrics.items():
                 # undefined: the foot metrics of a clip whose true feet never touch the floor,
                 # the hand metrics of a body model tracked without a hand model

@@ -14,7 +14,7 @@ import torch
 
 from body.cameras import StereoRig
 from body.identity import IdentityPrior
-from tracker.bone_lengths import PRIORS_WITH_LENGTHS, hold_bone_lengths, person_bone_lengths
+from tracker.bone_lengths import PRIORS_WITH_LENGTHS, BoneHold, hold_bone_lengths, person_bone_lengths
 from tracker.config import DiffusionConfig
 from tracker.diffusion import NoiseSchedule
 from tracker.features import (
@@ -55,8 +55,9 @@ class Tracker:
     def __init__(self, body: Denoiser, hand: Denoiser | None, rig: StereoRig, body_steps: int = 10,
                  hand_steps: int = 10, seed: int = 0, diffusion: DiffusionConfig = DiffusionConfig(),
                  hold_bone_lengths: bool = False) -> None:
-        """`hold_bone_lengths`: each output body bone takes the length the person's prior
-        gives (`tracker.bone_lengths`), for a body model whose prior gives lengths."""
+        """`hold_bone_lengths`: the output held to the bone lengths the person's prior gives
+        (`tracker.bone_lengths`), as the body model's calibrated hold says (or, where it has
+        none, every bone to its length), for a body model whose prior gives lengths."""
         if body.config.part not in ("body", "joint"):
             raise ValueError(f"the first model must be a body or joint model, not {body.config.part}")
         if hand is not None and (hand.config.part != "hand" or body.config.part == "joint"):
@@ -65,6 +66,7 @@ class Tracker:
             raise ValueError(f"holding bone lengths needs a body model whose prior gives them "
                              f"({', '.join(PRIORS_WITH_LENGTHS)}), not {body.config.prior!r}")
         self.rig, self.seed, self.hold_bone_lengths = rig, seed, hold_bone_lengths
+        self.bone_hold = body.bone_hold or BoneHold()
         self.schedule = NoiseSchedule(diffusion)
         self.models = [_ModelState(body.eval(), self._steps(body, body_steps))]
         if hand is not None:
@@ -126,7 +128,7 @@ class Tracker:
             world = to_keypoints("hand", outputs[1], frames, body_local)
         else:
             world = to_keypoints(self.models[0].model.config.part, outputs[0], frames)
-        return world if self.bone_lengths is None else hold_bone_lengths(world, self.bone_lengths.to(world.dtype))
+        return world if self.bone_lengths is None else hold_bone_lengths(world, self.bone_lengths, self.bone_hold)
 
     @torch.no_grad()
     def run(self, detections: torch.Tensor, camera_poses: torch.Tensor) -> torch.Tensor:

@@ -284,6 +284,9 @@ class Denoiser(nn.Module):
         # out of the noise at every step.
         self.register_buffer("target_mean", torch.zeros(n, 3))
         self.register_buffer("target_std", torch.ones(()))
+        # how its output is held to a person's bone lengths (a tracker.bone_lengths.BoneHold),
+        # measured on held-out clips and stored in its checkpoint; None: not calibrated
+        self.bone_hold = None
 
     def normalize(self, x: torch.Tensor) -> torch.Tensor:
         return (x - self.target_mean) / self.target_std
