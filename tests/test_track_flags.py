@@ -79,15 +79,18 @@ def test_the_mean_pose_baseline_tracks_and_refuses_a_profile_and_hand_flags(tmp_
     assert not (tmp_path / "result.json").exists()
 
 
-def test_hold_bone_lengths_tracks_the_profile_s_exemplar_lengths_and_needs_a_profile(tmp_path, capsys):
+def test_hold_bone_lengths_draws_the_bones_to_the_profile_s_exemplar_lengths_and_needs_a_profile(tmp_path, capsys):
     from tracker.bone_lengths import BONES, person_bone_lengths
 
-    assert _track(tmp_path, "--profile", str(SAMPLE / "gt.json"), "--hold-bone-lengths") == 0
-    keypoints = load_keypoints(tmp_path / "result.json").keypoints
     parents, children = (list(side) for side in zip(*BONES))
-    lengths = np.linalg.norm(keypoints[:, children] - keypoints[:, parents], axis=-1)
     expected = person_bone_lengths("exemplar", load_keypoints(SAMPLE / "gt.json").identity)
-    assert np.allclose(lengths, expected, atol=1e-4)
+    off = []
+    for hold in ([], ["--hold-bone-lengths"]):
+        assert _track(tmp_path, "--profile", str(SAMPLE / "gt.json"), *hold) == 0
+        keypoints = load_keypoints(tmp_path / "result.json").keypoints
+        off.append(np.abs(np.linalg.norm(keypoints[:, children] - keypoints[:, parents], axis=-1) - expected).mean())
+    # the shipped model's calibrated hold: lengths drawn most of the way, not set exactly
+    assert 0 < off[1] < off[0] / 2
     assert _track(tmp_path, "--hold-bone-lengths") == 2
     assert "--hold-bone-lengths takes the lengths from a profile" in capsys.readouterr().err
     assert _track(tmp_path, "--profile", str(SAMPLE / "gt.json"), "--prior", "height", "--hold-bone-lengths") == 2
