@@ -95,8 +95,9 @@ def add_parser(sub) -> None:
             table.add_argument("--split", default=split)
         table.add_argument("--seeds", type=int, default=5)
         table.add_argument("--max-clips", type=int, metavar="N", help="only the first N clips (quick looks)")
-        table.add_argument("--only", metavar="TEXT",
-                           help="only the rows whose label contains TEXT, beside the mean pose (e.g. 'held')")
+        table.add_argument("--only", metavar="TEXT", action="append",
+                           help="only the rows whose label contains TEXT, beside the mean pose (e.g. 'held'); "
+                                "repeat it for the rows with any of several")
         table.add_argument("--out", default=f"benchmarks/results/{name}", metavar="PREFIX",
                            help="writes PREFIX.json and PREFIX.md")
         table.set_defaults(run=run_table, table=name)
@@ -355,9 +356,9 @@ def run_table(args: argparse.Namespace) -> int:
     others = ([None, *(method for _, method, _, _ in table_rows(Path(args.seed_checkpoints)))]
               if args.seed_checkpoints else [None] * len(rows))
     if args.only:
-        kept = [k for k, row in enumerate(rows) if k == 0 or args.only in row[0]]
+        kept = [k for k, row in enumerate(rows) if k == 0 or any(text in row[0] for text in args.only)]
         if len(kept) == 1:
-            raise CommandError(f"--only {args.only!r}: no row of the {args.table} table has it in its label")
+            raise CommandError(f"--only {' / '.join(args.only)}: no row of the {args.table} table has it in its label")
         rows, others = [rows[k] for k in kept], [others[k] for k in kept]
     if not (Path(args.data) / split).is_dir():
         raise CommandError(f"--data {args.data}: no {split} split; build it with `rewind synth dataset`")
@@ -386,7 +387,7 @@ def run_table(args: argparse.Namespace) -> int:
                + (f" --seed-checkpoints {_shown(args.seed_checkpoints)}" if args.seed_checkpoints else "")
                + (f" --split {args.split}" if args.table != "length" else "") + f" --seeds {args.seeds}"
                + (f" --max-clips {args.max_clips}" if args.max_clips else "")
-               + (f" --only '{args.only}'" if args.only else "")
+               + "".join(f" --only '{text}'" for text in args.only or [])
                + (f" --out {args.out}" if args.out != f"benchmarks/results/{args.table}" else ""))
     _write(args.out, f"{TITLES[args.table]} ({split} split of {args.data}, mm)", command, results)
     return 0
