@@ -83,7 +83,7 @@ def hold_bone_lengths(keypoints: torch.Tensor, lengths: torch.Tensor, hold: Bone
     stiffness = float((scale / hold.softness_m) ** 2)
 
     def energy(x):  # (..., 16, 3) -> (...,)
-        stretch = (x[..., _PARENT, :] - x[..., _CHILD, :]).norm(dim=-1) - lengths
+        stretch = torch.einsum("pa,...ai->...pi", _INCIDENCE, x).norm(dim=-1) - lengths
         return (fidelity[:, None] * (x - p).square()).sum((-1, -2)) + stiffness * stretch.square().sum(-1)
 
     x = p

@@ -18,15 +18,11 @@ from body import skeleton
 from body.geometry import procrustes_align
 from tracker.bone_lengths import PRIORS_WITH_LENGTHS, BoneHold, hold_bone_lengths, person_bone_lengths
 from tracker.evaluation import Method, tracked_clips
+from tracker.metrics import pa_mpjpe_body
 from tracker.networks import Denoiser
 
 SOFTNESS_GRID_M = (0.001, 0.005, 0.01, 0.015, 0.02, 0.03, 0.05, 0.08, 0.12)
 BODY = list(skeleton.BODY)
-
-
-def _pa_mpjpe_mm(pred: torch.Tensor, truth: torch.Tensor) -> float:
-    """(..., 16, 3) each -> the mean Procrustes-aligned joint error (mm)."""
-    return float((procrustes_align(pred, truth) - truth).norm(dim=-1).mean() * 1000)
 
 
 def calibrate(body: Denoiser, steps: int, root: str | Path, split: str = "val", seeds: int = 2,
@@ -42,18 +38,19 @@ def calibrate(body: Denoiser, steps: int, root: str | Path, split: str = "val", 
     for seed in range(seeds):
         for pred, truth, prior in tracked_clips(method, root, split, seed, max_clips):
             preds.append(pred)
-            truths.append(truth[:, BODY])
+            truths.append(truth)
             lengths.append(torch.as_tensor(person_bone_lengths(body.config.prior, prior)))
     if not preds:
         raise ValueError(f"{root}: the {split} split has no clips to calibrate on")
-    aligned = [procrustes_align(p[:, BODY], t) for p, t in zip(preds, truths)]
-    squared = torch.cat([(a - t).square().sum(-1) for a, t in zip(aligned, truths)])  # (frames, 16)
-    joint_error = squared.mean(0).sqrt()
-    as_tracked = float(np.mean([_pa_mpjpe_mm(p[:, BODY], t) for p, t in zip(preds, truths)]))
+    # (frames, 16) Procrustes-aligned joint errors (m), as PA-MPJPE body measures them
+    errors = torch.cat([(procrustes_align(p[:, BODY], t[:, BODY]) - t[:, BODY]).norm(dim=-1)
+                        for p, t in zip(preds, truths)])
+    joint_error = errors.square().mean(0).sqrt()
+    as_tracked = float(errors.mean() * 1000)  # every clip of a split has the same length
     held = {}
     for softness in SOFTNESS_GRID_M:
         hold = BoneHold(tuple(joint_error.tolist()), softness)
-        held[softness] = float(np.mean([_pa_mpjpe_mm(hold_bone_lengths(p, n, hold)[:, BODY], t)
+        held[softness] = float(np.mean([pa_mpjpe_body(hold_bone_lengths(p, n, hold), t)
                                         for p, t, n in zip(preds, truths, lengths)]))
     softness = min(held, key=held.get)
     report = {"split": split, "seeds": seeds, "clips": len(preds) // seeds,
