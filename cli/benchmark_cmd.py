@@ -107,7 +107,9 @@ def add_parser(sub) -> None:
         description=("The cascade's streaming latency per frame (student, onestep and teacher) and, end to end, a "
                      "stereo clip streamed frame by frame from its videos: decoding both frames, preparing them, the "
                      "heatmap network on both views, reading keypoints off the heatmaps, and the student "
-                     "cascade, each stage's milliseconds."))
+                     "cascade, each stage's milliseconds; where the clip's gt.json names its person, also the "
+                     "cascade tracking them (cascade_profile) and held to their bone lengths (cascade_held), "
+                     "with the frame rates those give end to end."))
     speed.add_argument("--checkpoints", metavar="DIR",
                        help="the folder of the cascades to time (default: the shipped ones `rewind track` runs, "
                             "tracker/checkpoints/real-motion)")
@@ -485,12 +487,16 @@ def run_speed(args: argparse.Namespace) -> int:
 def _end_to_end(clip_dir: str, directory: Path) -> dict:
     """Stream a clip from its videos through every stage, one stereo frame at a time;
     the network runs on 2 threads, the cascade on 1 (its many small operations lose to
-    a thread pool's hand-offs)."""
+    a thread pool's hand-offs). Where the clip's gt.json names its person and the student
+    reads a prior with bone lengths, the same frames also go through the cascade tracking
+    that person, as tracked and held to their bone lengths (`--hold-bone-lengths`): what
+    the profile and the hold add per frame."""
     import cv2
     import numpy as np
     import torch
 
     from body.clip import load_clip
+    from tracker.bone_lengths import PRIORS_WITH_LENGTHS
     from tracker.frontend import EgoFrontEnd
     from tracker.inference import Tracker
 
@@ -500,9 +506,15 @@ def _end_to_end(clip_dir: str, directory: Path) -> dict:
         return {"missing": "student checkpoints or clip images"}
     frontend = EgoFrontEnd.load()
     detector = frontend.detector
-    tracker = Tracker(method.body, method.hand, clip.rig, method.body_steps, method.hand_steps)
+    trackers = {"cascade": Tracker(method.body, method.hand, clip.rig, method.body_steps, method.hand_steps)}
+    person = clip.gt.identity if clip.gt is not None else None
+    if person is not None and method.body.config.prior in PRIORS_WITH_LENGTHS:
+        for stage, hold in (("cascade_profile", False), ("cascade_held", True)):
+            trackers[stage] = Tracker(method.body, method.hand, clip.rig, method.body_steps, method.hand_steps,
+                                      hold_bone_lengths=hold)
+            trackers[stage].reset(person)
     videos = [cv2.VideoCapture(str(clip.images[v])) for v in ("left", "right")]
-    stages = {"decode": [], "prepare": [], "network": [], "keypoints": [], "cascade": []}
+    stages = {"decode": [], "prepare": [], "network": [], "keypoints": [], **{stage: [] for stage in trackers}}
     for t in range(len(clip)):
         marks = [time.perf_counter()]
         frames = np.stack([video.read()[1] for video in videos])
@@ -516,19 +528,23 @@ def _end_to_end(clip_dir: str, directory: Path) -> dict:
         marks.append(time.perf_counter())
         torch.set_num_threads(1)
         with torch.no_grad():
-            tracker.step(torch.as_tensor(detections), torch.as_tensor(clip.camera_poses[t]))
-        marks.append(time.perf_counter())
+            for tracker in trackers.values():
+                tracker.step(torch.as_tensor(detections), torch.as_tensor(clip.camera_poses[t]))
+                marks.append(time.perf_counter())
         for name, a, b in zip(stages, marks[:-1], marks[1:]):
             stages[name].append(1000 * (b - a))
     for video in videos:
         video.release()
     warm = slice(10, None)  # the first frames pay for allocations
     out = {f"{name}_ms_median": round(float(np.median(ms[warm])), 3) for name, ms in stages.items()}
-    total = np.sum([ms for ms in stages.values()], axis=0)[warm]
-    out.update({"total_ms_median": round(float(np.median(total)), 3),
-                "total_ms_p90": round(float(np.percentile(total, 90)), 3),
-                "frames_per_s": round(1000 / float(np.median(total)), 1), "frames": len(clip),
-                "image_size": [clip.rig.cameras[0].width, clip.rig.cameras[0].height],
+    front = np.sum([stages[name] for name in ("decode", "prepare", "network", "keypoints")], axis=0)
+    for stage in trackers:  # the stream as `rewind track` runs it, with each cascade
+        total = (front + np.asarray(stages[stage]))[warm]
+        suffix = stage.removeprefix("cascade")
+        out.update({f"total{suffix}_ms_median": round(float(np.median(total)), 3),
+                    f"total{suffix}_ms_p90": round(float(np.percentile(total, 90)), 3),
+                    f"frames_per_s{suffix}": round(1000 / float(np.median(total)), 1)})
+    out.update({"frames": len(clip), "image_size": [clip.rig.cameras[0].width, clip.rig.cameras[0].height],
                 "network_input": list(detector.config.input_size)})
     print(f"end to end: {out}")
     return out

@@ -131,6 +131,22 @@ def test_the_benchmarks_write_their_tables_with_the_command(workspace):
     assert json.loads(speed.read_text())["student"]["streaming_ms_per_frame_median"] > 0
 
 
+def test_the_speed_benchmark_times_the_cascade_tracking_the_clips_person_and_held_to_their_bones(workspace, tmp_path):
+    import shutil
+
+    body = workspace / "speed-body"
+    assert _train(workspace, "--out", str(body), "--part", "body", "--prior", "exemplar") == 0
+    checkpoints = _student_checkpoints(workspace, "speed-checkpoints")
+    shutil.copy(body / "model.pt", checkpoints / "body-student.pt")
+    speed = tmp_path / "speed.json"
+    assert rewind_main(["benchmark", "speed", "--checkpoints", str(checkpoints), "--frames", "20",
+                        "--out", str(speed)]) == 0  # the default clip, samples/clip, names its person
+    end_to_end = json.loads(speed.read_text())["end_to_end"]
+    for stage in ("cascade", "cascade_profile", "cascade_held"):
+        assert end_to_end[f"{stage}_ms_median"] > 0
+    assert end_to_end["frames_per_s_held"] > 0 and end_to_end["total_held_ms_median"] > end_to_end["cascade_held_ms_median"]
+
+
 def test_the_one_step_rows_sample_the_teachers_networks_once(workspace):
     import shutil
 

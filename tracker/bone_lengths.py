@@ -59,12 +59,14 @@ class BoneHold:
         return cls(tuple(float(e) for e in d["joint_error_m"]), float(d["softness_m"]))
 
 
-_PARENT, _CHILD = (torch.tensor(side) for side in zip(*BONES))
 _J = skeleton.NUM_BODY
-# (12, 16): +1 at each bone's parent joint, -1 at its child (the bone vector is D x)
-_INCIDENCE = torch.zeros(len(BONES), _J, dtype=torch.float64)
-_INCIDENCE[torch.arange(len(BONES)), _PARENT] = 1.0
-_INCIDENCE[torch.arange(len(BONES)), _CHILD] = -1.0
+# (12, 16): +1 at each bone's parent joint, -1 at its child (the bone vectors are D x)
+_INCIDENCE = np.zeros((len(BONES), _J))
+_INCIDENCE[np.arange(len(BONES)), [a for a, _ in BONES]] = 1.0
+_INCIDENCE[np.arange(len(BONES)), [b for _, b in BONES]] = -1.0
+# (256, 12): D_pa D_pb for each pair of joints (a, b), so that the bones' (3, 3) blocks of the
+# Hessian sum into its (16, 16, 3, 3) blocks in one product
+_PAIRS = np.einsum("pa,pb->abp", _INCIDENCE, _INCIDENCE).reshape(_J * _J, len(BONES))
 MAX_STEPS, TOLERANCE_M = 50, 1e-5  # steps: 2-4 from a tracked pose; more from far off
 
 
@@ -73,44 +75,45 @@ def hold_bone_lengths(keypoints: torch.Tensor, lengths: torch.Tensor, hold: Bone
     minimise sum_j |x_j - p_j|^2 / e_j^2 + sum_bones (|x_a - x_b| - L)^2 / s^2 (p the
     prediction, e `hold.joint_error_m`, s `hold.softness_m`), by Levenberg-Marquardt steps
     (a (48, 48) solve per frame; each frame's step shrinks until its energy falls, so a
-    prediction far from the lengths converges too); the fingers move with their wrists."""
-    p = keypoints[..., :_J, :].double()
+    prediction far from the lengths converges too); the fingers move with their wrists.
+    In NumPy float64: a streamed frame's many small operations cost a third of torch's."""
+    p = keypoints[..., :_J, :].detach().cpu().double().numpy()
     shape = p.shape[:-2]
-    lengths = torch.as_tensor(lengths, dtype=torch.float64, device=p.device)
-    error = torch.tensor(hold.joint_error_m, dtype=torch.float64, device=p.device)
+    lengths = torch.as_tensor(lengths).detach().cpu().double().numpy()[:, None]  # (12, 1)
+    error = np.asarray(hold.joint_error_m, dtype=np.float64)
     scale = error.mean()
-    fidelity = (scale / error).square()  # (16,) O(1) weights, for the solve's conditioning
+    fidelity = ((scale / error) ** 2)[:, None]  # (16, 1) O(1) weights, for the solve's conditioning
     stiffness = float((scale / hold.softness_m) ** 2)
 
     def energy(x):  # (..., 16, 3) -> (...,)
-        stretch = torch.einsum("pa,...ai->...pi", _INCIDENCE, x).norm(dim=-1) - lengths
-        return (fidelity[:, None] * (x - p).square()).sum((-1, -2)) + stiffness * stretch.square().sum(-1)
+        stretch = np.linalg.norm(_INCIDENCE @ x, axis=-1, keepdims=True) - lengths
+        return (fidelity * (x - p) ** 2).sum((-1, -2)) + stiffness * (stretch ** 2).sum((-1, -2))
 
     x = p
     current = energy(x)
-    damping = torch.full(shape + (1, 1), 1e-3, dtype=torch.float64, device=p.device)
-    eye = torch.eye(3 * _J, dtype=torch.float64, device=p.device)
-    diagonal = torch.diag(fidelity.repeat_interleave(3))
+    damping = np.full(shape + (1, 1), 1e-3)
+    eye = np.eye(3 * _J)
+    diagonal = np.diag(np.repeat(fidelity[:, 0], 3))
     for _ in range(MAX_STEPS):
-        bone = torch.einsum("pa,...ai->...pi", _INCIDENCE, x)  # (..., 12, 3)
-        norm = bone.norm(dim=-1, keepdim=True).clamp_min(1e-9)
+        bone = _INCIDENCE @ x  # (..., 12, 3)
+        norm = np.maximum(np.linalg.norm(bone, axis=-1, keepdims=True), 1e-9)
         u = bone / norm
-        block = stiffness * u[..., :, None] * u[..., None, :]  # (..., 12, 3, 3)
-        hessian = torch.einsum("pa,pb,...pij->...aibj", _INCIDENCE, _INCIDENCE, block).reshape(*shape, 3 * _J, 3 * _J)
-        pull = stiffness * (norm - lengths[:, None]) * u  # (..., 12, 3)
-        gradient = fidelity[:, None] * (x - p) + torch.einsum("pa,...pi->...ai", _INCIDENCE, pull)
-        step = torch.linalg.solve(hessian + diagonal + damping * eye, gradient.reshape(*shape, 3 * _J, 1))
+        block = (stiffness * u[..., :, None] * u[..., None, :]).reshape(*shape, len(BONES), 9)
+        hessian = (_PAIRS @ block).reshape(*shape, _J, _J, 3, 3).swapaxes(-3, -2).reshape(*shape, 3 * _J, 3 * _J)
+        pull = stiffness * (norm - lengths) * u  # (..., 12, 3)
+        gradient = fidelity * (x - p) + _INCIDENCE.T @ pull
+        step = np.linalg.solve(hessian + diagonal + damping * eye, gradient.reshape(*shape, 3 * _J, 1))
         step = step.reshape(*shape, _J, 3)
         trial = x - step
         after = energy(trial)
         better = after <= current
-        x = torch.where(better[..., None, None], trial, x)
-        current = torch.where(better, after, current)
-        damping = torch.where(better[..., None, None], damping / 4, damping * 8).clamp(1e-9, 1e9)
-        if step.abs().max() < TOLERANCE_M:  # taken or not, the steps left are below the tolerance
+        x = np.where(better[..., None, None], trial, x)
+        current = np.where(better, after, current)
+        damping = np.clip(np.where(better[..., None, None], damping / 4, damping * 8), 1e-9, 1e9)
+        if np.abs(step).max() < TOLERANCE_M:  # taken or not, the steps left are below the tolerance
             break
     out = keypoints.clone()
-    out[..., :_J, :] = x.to(keypoints.dtype)
+    out[..., :_J, :] = torch.from_numpy(x).to(keypoints)
     for wrist, fingers in _FINGERS:
         out[..., fingers, :] = keypoints[..., fingers, :] + (out[..., wrist, :] - keypoints[..., wrist, :])[..., None, :]
     return out
