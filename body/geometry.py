@@ -28,8 +28,15 @@ def apply_transform(transform: torch.Tensor, points: torch.Tensor) -> torch.Tens
 
 
 def invert_transform(transform: torch.Tensor) -> torch.Tensor:
-    """Inverse of rigid (..., 4, 4) transforms, by transposition."""
-    return roma.Rigid.from_homogeneous(transform).inverse().to_homogeneous()
+    """Inverse of rigid (..., 4, 4) transforms, by transposition: [R^T, -R^T t] (written
+    out, as a streamed frame inverts several and a wrapper object per call costs more
+    than the arithmetic)."""
+    rotation_t = transform[..., :3, :3].transpose(-1, -2)
+    inverse = torch.zeros_like(transform)
+    inverse[..., :3, :3] = rotation_t
+    inverse[..., :3, 3] = -(rotation_t @ transform[..., :3, 3:])[..., 0]
+    inverse[..., 3, 3] = 1.0
+    return inverse
 
 
 def procrustes(
